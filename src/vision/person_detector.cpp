@@ -22,6 +22,8 @@ std::string HogPersonParams::validate() const {
   if (padding_px < 0) return "padding_px must be >= 0";
   if (!(pyramid_scale > 1)) return "pyramid_scale must be > 1";
   if (group_threshold < 0) return "group_threshold must be >= 0";
+  if (!svm.empty() && svm.size() != 3781)
+    return "svm must hold 3781 values (3780 HOG weights + bias), not " + std::to_string(svm.size());
   return mask.validate();
 }
 
@@ -105,7 +107,8 @@ struct HogPersonDetector::Impl {
 HogPersonDetector::HogPersonDetector(const HogPersonParams& params)
     : params_(params), impl_(std::make_unique<Impl>()) {
   if (auto err = params.validate(); !err.empty()) throw InputError("HogPersonParams: " + err);
-  impl_->hog.setSVMDetector(cv::HOGDescriptor::getDefaultPeopleDetector());
+  impl_->hog.setSVMDetector(params.svm.empty() ? cv::HOGDescriptor::getDefaultPeopleDetector()
+                                               : params.svm);
 }
 
 HogPersonDetector::~HogPersonDetector() = default;

@@ -44,6 +44,9 @@ struct HogPersonParams {
   double group_threshold = 1.0;  ///< grouping of overlapping windows (OpenCV's finalThreshold)
   double min_score = 0.0;        ///< detections below this weight are dropped
   PersonMaskParams mask;         ///< depth refinement
+  /// Linear HOG SVM, 3780 weights + bias (e.g. adapted to the site, person_adaptation.h);
+  /// empty = OpenCV's default people detector.
+  std::vector<float> svm;
   /// Empty when valid; otherwise what is wrong.
   std::string validate() const;
 };
@@ -69,7 +72,7 @@ class HogPersonDetector : public PersonDetector {
   ~HogPersonDetector() override;
   std::vector<PersonDetection> detect(const cv::Mat& bgr, const cv::Mat& depth_m,
                                       const PinholeCamera& camera) override;
-  std::string name() const override { return "hog"; }
+  std::string name() const override { return params_.svm.empty() ? "hog" : "hog-adapted"; }
 
  private:
   struct Impl;
