@@ -40,6 +40,9 @@ struct RouteCliOptions {
   bool by_index = false;
   bool ablation = false;
   bool start_at_first = false;
+  float step_penalty = -1.0f, change_penalty = -1.0f, markov_power = -1.0f;
+  int no_double_stop = -1;
+  std::string methods;  // eval: comma-separated list instead of the default pair
 };
 
 void check(const std::string& why) {
@@ -72,6 +75,10 @@ wp::RouteLocalizerParams methodParams(const std::string& name, const RouteCliOpt
   p.seq.dp.max_step = o.max_step;
   p.markov.max_step = o.max_step;
   p.start_at_first = o.start_at_first;
+  if (o.step_penalty >= 0) p.seq.dp.step_penalty = o.step_penalty;
+  if (o.change_penalty >= 0) p.seq.dp.change_penalty = o.change_penalty;
+  if (o.no_double_stop >= 0) p.seq.dp.no_double_stop = o.no_double_stop != 0;
+  if (o.markov_power > 0) p.markov.power = o.markov_power;
   check(p.validate());
   return p;
 }
@@ -141,6 +148,15 @@ void runEval(const RouteCliOptions& o) {
   std::vector<std::string> methods = {"seqslam", "improved"};
   if (o.ablation)
     methods = {"seqslam", "hog-line", "hog-dp", "patch-dp-markov", "hog-wline-markov", "improved"};
+  if (!o.methods.empty()) {
+    methods.clear();
+    size_t a = 0;
+    while (a <= o.methods.size()) {
+      const size_t b = std::min(o.methods.find(',', a), o.methods.size());
+      if (b > a) methods.push_back(o.methods.substr(a, b - a));
+      a = b + 1;
+    }
+  }
   std::vector<wp::RouteScore> scores;
   for (const std::string& m : methods) {
     const auto fixes =
@@ -215,6 +231,12 @@ void addCommand_route(CLI::App& app) {
     c->add_option("--first", opts->first, "first query frame index");
     c->add_option("--count", opts->count, "number of query frames (0: all)");
     c->add_flag("--json", opts->json, "JSON lines output");
+    c->add_option("--step-penalty", opts->step_penalty, "DP cost per place of |step - 1|");
+    c->add_option("--change-penalty", opts->change_penalty,
+                  "DP cost per place of step change (> 0: (place, speed) states)");
+    c->add_option("--no-double-stop", opts->no_double_stop,
+                  "1: DP forbids two zero steps in a row; 0: allows them");
+    c->add_option("--markov-power", opts->markov_power, "Markov likelihood (best/cost)^power");
     c->add_flag("--start-at-first", opts->start_at_first,
                 "the walker starts at the route's first place (Markov prior)");
   };
@@ -224,11 +246,20 @@ void addCommand_route(CLI::App& app) {
                   "improved | seqslam | hog-line | hog-dp | patch-dp-markov | hog-wline-markov");
   fol->callback([opts] { runFollow(*opts); });
 
-  auto* ev = route->add_subcommand("eval", "Precision-recall of plain vs improved SeqSLAM");
-  add_query(ev);
-  ev->add_option("--tolerance", opts->tolerance, "a match within this many places is correct");
-  ev->add_flag("--by-index", opts->by_index,
-               "truth by frame index even when poses exist (Nordland: same image number)");
-  ev->add_flag("--ablation", opts->ablation, "also run the intermediate variants");
-  ev->callback([opts] { runEval(*opts); });
+  auto add_eval = [&](CLI::App* parent, const std::string& name) {
+    auto* ev = parent->add_subcommand(name, "Precision-recall of plain vs improved SeqSLAM");
+    add_query(ev);
+    ev->add_option("--tolerance", opts->tolerance, "a match within this many places is correct");
+    ev->add_flag("--by-index", opts->by_index,
+                 "truth by frame index even when poses exist (Nordland: same image number)");
+    ev->add_flag("--ablation", opts->ablation, "also run the intermediate variants");
+    ev->add_option("--methods", opts->methods, "comma-separated modes instead (see follow --mode)");
+    ev->callback([opts] { runEval(*opts); });
+  };
+  add_eval(route, "eval");
+  // `wayfinder eval route` is the same command (cmd_eval.cpp registers `eval` first).
+  try {
+    add_eval(app.get_subcommand("eval"), "route");
+  } catch (const CLI::Error&) {
+  }
 }

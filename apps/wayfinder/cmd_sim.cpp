@@ -3,6 +3,7 @@
 #include <CLI/CLI.hpp>
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <memory>
@@ -54,10 +55,12 @@ struct RenderArgs {
   std::string building, path, preset, out, motion, at, camera_yaml, intrinsics = "freiburg3";
   std::string camera_kind = "walk";
   int people = -1, sitting = -1, threads = 2, png_level = 1;
-  uint64_t seed = 1;
+  uint64_t seed = 1, scene_seed = 0;
   double duration = 0, fps = 30, eye_height = 0;
   bool no_depth_noise = false, no_image_noise = false, no_blur = false, no_exposure = false;
   bool no_imu = false, no_noise = false;
+  double zigzag = 0, zigzag_period = 8, head_turn_deg = -1, hfov = 0, exposure_gain = 0;
+  std::string speed_range;  // "min,max" m/s
 };
 
 void runRender(const RenderArgs& a) {
@@ -93,11 +96,21 @@ void runRender(const RenderArgs& a) {
     preset.description = a.motion + " motion";
   }
   if (a.eye_height > 0) preset.eye_height_m = a.eye_height;
+  preset.zigzag_m = a.zigzag;
+  preset.zigzag_period_m = a.zigzag_period;
+  if (a.head_turn_deg >= 0) preset.head_turn_rad = a.head_turn_deg * M_PI / 180.0;
+  if (!a.speed_range.empty()) {
+    const auto v = splitList(a.speed_range);
+    if (v.size() != 2) throw wayfinder::InputError("--speed-range wants min,max in m/s");
+    preset.speed_min_mps = std::stod(v[0]);
+    preset.speed_max_mps = std::stod(v[1]);
+  }
   if (a.out.empty()) throw wayfinder::InputError("give --out DIR");
   const wm::FloorPlan plan = wm::loadFloorPlan(findBuilding(preset.building));
 
   ws::SequenceParams sp;
   sp.seed = a.seed;
+  sp.scene_seed = a.scene_seed;
   sp.fps = a.fps;
   sp.duration_s = a.duration > 0 ? a.duration : preset.duration_s;
   sp.people = a.people >= 0 ? a.people : preset.people;
@@ -114,6 +127,13 @@ void runRender(const RenderArgs& a) {
     sp.camera = *cam;
     sp.camera.distortion = {};  // rendered images are ideal pinhole images
   }
+  if (a.hfov > 0) {  // wide query camera: same image size, focal length from the field of view
+    if (!(a.hfov > 10 && a.hfov < 150)) throw wayfinder::InputError("--hfov must be in (10, 150)");
+    sp.camera.fx = sp.camera.fy = 0.5 * sp.camera.width / std::tan(0.5 * a.hfov * M_PI / 180.0);
+    sp.camera.cx = 0.5 * sp.camera.width;
+    sp.camera.cy = 0.5 * sp.camera.height;
+  }
+  sp.image_noise.exposure_gain = a.exposure_gain;
   sp.depth_noise.enabled = !(a.no_depth_noise || a.no_noise);
   sp.image_noise.enabled = !(a.no_image_noise || a.no_noise);
   sp.image_noise.motion_blur = !a.no_blur;
@@ -190,10 +210,22 @@ void addCommand_sim(CLI::App& app) {
   render->add_option("--people", a->people, "number of people (default: the preset's, else 5)");
   render->add_option("--sitting", a->sitting, "people sitting in front of the camera");
   render->add_option("--seed", a->seed, "seed for textures, people, noise and IMU");
+  render->add_option("--scene-seed", a->scene_seed,
+                     "seed of the building's textures only (0: --seed): same building, "
+                     "other people, walk and noise");
   render->add_option("--out", a->out, "output folder")->required();
   render->add_option("--duration", a->duration, "seconds (default: the path's length)");
   render->add_option("--fps", a->fps, "frames per second");
   render->add_option("--eye-height", a->eye_height, "camera height for walks, m (chest: 1.3)");
+  render->add_option("--zigzag", a->zigzag, "walk: zig-zag across the route, amplitude m");
+  render->add_option("--zigzag-period", a->zigzag_period, "walk: metres per zig-zag cycle");
+  render->add_option("--speed-range", a->speed_range,
+                     "walk: speed varies smoothly in min,max m/s (e.g. 0.6,1.6)");
+  render->add_option("--head-turn", a->head_turn_deg, "walk: head turn amplitude, degrees");
+  render->add_option("--hfov", a->hfov,
+                     "horizontal field of view, degrees (sets fx = fy, centred principal point)");
+  render->add_option("--exposure-gain", a->exposure_gain,
+                     "fixed per-run exposure gain (e.g. 0.6 darker; 0: random +-20 %)");
   render->add_option("--intrinsics", a->intrinsics,
                      "freiburg1 | freiburg2 | freiburg3 (pinhole part)");
   render->add_option("--camera-yaml", a->camera_yaml, "intrinsics YAML (distortion must be zero)");

@@ -34,6 +34,9 @@ RouteGeometry makeRouteGeometry(int width, int height, double fx, const RouteVie
   g.image_height = height;
   g.view_width = std::max(8, static_cast<int>(std::lround(p.view_fraction * width)));
   g.fx = fx > 0.0 ? fx : 0.5 * width / std::tan(0.5 * p.hfov_deg * M_PI / 180.0);
+  g.fy = g.fx;
+  g.cx = 0.5 * width;
+  g.cy = 0.5 * height;
   const double aspect = static_cast<double>(height) / g.view_width;
   g.desc_width = p.desc_width;
   g.desc_height = std::max(1, static_cast<int>(std::lround(p.desc_width * aspect)));
@@ -49,7 +52,125 @@ RouteGeometry makeRouteGeometry(int width, int height, double fx, const RouteVie
   return g;
 }
 
-namespace {}  // namespace
+namespace {
+
+cv::Mat toGrey(const cv::Mat& image) {
+  if (image.channels() == 1) return image;
+  cv::Mat grey;
+  cv::cvtColor(image, grey, cv::COLOR_BGR2GRAY);
+  return grey;
+}
+
+}  // namespace
+
+ViewWarp makeViewWarp(const RouteGeometry& g, const PinholeCamera& query, int width, int height,
+                      const std::vector<double>& yaw_deg, bool thumb) {
+  if (!(query.fx > 0.0 && query.fy > 0.0 && query.width > 0 && query.height > 0)) {
+    throw InputError("query camera has no valid intrinsics");
+  }
+  if (width < 8 || height < 8) throw InputError("query image is too small");
+  ViewWarp w;
+  w.query_width = width;
+  w.query_height = height;
+  // Query intrinsics at the size of the image actually given.
+  const double qsx = static_cast<double>(width) / query.width;
+  const double qsy = static_cast<double>(height) / query.height;
+  const double qfx = query.fx * qsx, qfy = query.fy * qsy;
+  const double qcx = (query.cx + 0.5) * qsx - 0.5, qcy = (query.cy + 0.5) * qsy - 0.5;
+  // The recorded view: a centred cut of view_width, resized by s (x) and sy (y).
+  const int vw = thumb ? g.thumb_width : g.desc_width;
+  const int vh = thumb ? g.thumb_height : g.desc_height;
+  const double s = static_cast<double>(vw) / g.view_width;
+  const double sy = static_cast<double>(vh) / g.image_height;
+  const double x0s = std::lround((0.5 * g.image_width - 0.5 * g.view_width) * s);
+  const int pad = thumb ? 0 : 1;
+  w.out_width = vw + 2 * pad;
+  w.out_height = vh;
+  w.pre_scale = std::min(1.0, g.fx * s / qfx);
+  const double p = w.pre_scale;
+  const double limit_x = width - 0.5, limit_y = height - 0.5;
+  for (double yaw : yaw_deg) {
+    const double a = yaw * M_PI / 180.0, ca = std::cos(a), sa = std::sin(a);
+    cv::Mat mx(w.out_height, w.out_width, CV_32F), my(w.out_height, w.out_width, CV_32F);
+    bool fits = true;
+    for (int v = 0; v < w.out_height && fits; ++v) {
+      const double y = (v + 0.5) / sy - 0.5;
+      const double ry = (y - g.cy) / g.fy;
+      for (int u = 0; u < w.out_width; ++u) {
+        const double x = (u - pad + x0s + 0.5) / s - 0.5;
+        const double rx = (x - g.cx) / g.fx;
+        // Turn the recorded ray right by yaw about the camera's y axis (down).
+        const double qx = ca * rx + sa, qz = -sa * rx + ca;
+        if (qz <= 1e-6) {
+          fits = false;
+          break;
+        }
+        const double xq = qfx * qx / qz + qcx, yq = qfy * ry / qz + qcy;
+        const bool border = u >= pad && u < w.out_width - pad;  // padding may leave
+        if (border && (xq < -0.5 || xq > limit_x || yq < -0.5 || yq > limit_y)) {
+          fits = false;
+          break;
+        }
+        mx.at<float>(v, u) = static_cast<float>((xq + 0.5) * p - 0.5);
+        my.at<float>(v, u) = static_cast<float>((yq + 0.5) * p - 0.5);
+      }
+    }
+    w.map_x.push_back(fits ? mx : cv::Mat());
+    w.map_y.push_back(fits ? my : cv::Mat());
+  }
+  return w;
+}
+
+namespace {
+
+// The query, grey and pre-scaled, and each fitting offset resampled from it.
+std::vector<cv::Mat> warpedViews(const cv::Mat& image, const ViewWarp& w) {
+  WF_ASSERT(image.cols == w.query_width && image.rows == w.query_height,
+            "view warp was made for another image size");
+  cv::Mat grey = toGrey(image), small = grey;
+  if (w.pre_scale < 0.999) {
+    cv::resize(grey, small,
+               cv::Size(std::max(1, static_cast<int>(std::lround(grey.cols * w.pre_scale))),
+                        std::max(1, static_cast<int>(std::lround(grey.rows * w.pre_scale)))),
+               0, 0, cv::INTER_AREA);
+  }
+  std::vector<cv::Mat> out(w.map_x.size());
+  for (size_t k = 0; k < out.size(); ++k) {
+    if (w.map_x[k].empty()) continue;
+    cv::remap(small, out[k], w.map_x[k], w.map_y[k], cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+  }
+  return out;
+}
+
+}  // namespace
+
+std::vector<std::vector<float>> routeHogsWarped(const cv::Mat& image, const RouteGeometry& g,
+                                                const ViewWarp& w) {
+  std::vector<std::vector<float>> out(w.map_x.size());
+  if (image.empty()) return out;
+  const std::vector<cv::Mat> views = warpedViews(image, w);
+  for (size_t k = 0; k < views.size(); ++k) {
+    if (views[k].empty()) continue;
+    const vision::HogGradients grad = vision::computeHogGradients(views[k], g.hog);
+    out[k] = vision::hogWindow(grad, 1, 0, g.desc_width, g.desc_height, g.hog).values;
+  }
+  return out;
+}
+
+std::vector<std::vector<float>> routeThumbsWarped(const cv::Mat& image, const RouteGeometry& g,
+                                                  const ViewWarp& w) {
+  std::vector<std::vector<float>> out(w.map_x.size());
+  if (image.empty()) return out;
+  const std::vector<cv::Mat> views = warpedViews(image, w);
+  for (size_t k = 0; k < views.size(); ++k) {
+    if (views[k].empty()) continue;
+    cv::Mat f;
+    views[k].convertTo(f, CV_32F, 1.0 / 255.0);
+    patchNormalize(f, g.patch_size);
+    out[k].assign(f.begin<float>(), f.end<float>());
+  }
+  return out;
+}
 
 std::vector<std::vector<float>> routeHogsAt(const cv::Mat& image, const RouteGeometry& g,
                                             const std::vector<double>& centres_x) {
@@ -156,6 +277,11 @@ Route recordRoute(const io::ImageFolder& seq, const RouteRecordParams& params, b
     if (route.places.empty()) {
       const double fx = seq.camera() ? seq.camera()->fx : 0.0;
       route.geom = makeRouteGeometry(im.cols, im.rows, fx, params.view);
+      if (seq.camera() && seq.camera()->width == im.cols && seq.camera()->height == im.rows) {
+        route.geom.fy = seq.camera()->fy;
+        route.geom.cx = seq.camera()->cx;
+        route.geom.cy = seq.camera()->cy;
+      }
     } else if (im.cols != route.geom.image_width || im.rows != route.geom.image_height) {
       throw InputError(fr.path + ": image size differs from the first image of the route");
     }
@@ -182,7 +308,7 @@ Route recordRoute(const io::ImageFolder& seq, const RouteRecordParams& params, b
 namespace {
 
 constexpr char kMagic[8] = {'W', 'F', 'R', 'O', 'U', 'T', 'E', '\0'};
-constexpr uint32_t kVersion = 1;
+constexpr uint32_t kVersion = 2;  // 2 added fy, cx, cy; version 1 files are still read
 constexpr char kTrailer[4] = {'E', 'N', 'D', '\0'};
 
 class Writer {
@@ -256,6 +382,9 @@ void writeRoute(const std::string& path, const Route& r) {
     w.put(static_cast<int32_t>(v));
   }
   w.put(g.fx);
+  w.put(g.fy);
+  w.put(g.cx);
+  w.put(g.cy);
   w.put(g.hog.clip);
   w.put(g.hog.epsilon);
   w.str(r.source);
@@ -292,7 +421,7 @@ Route readRoute(const std::string& path) {
   rd.bytes(magic, sizeof(magic), "magic");
   if (std::memcmp(magic, kMagic, sizeof(magic)) != 0) rd.fail("not a wayfinder route file");
   const auto version = rd.get<uint32_t>("version");
-  if (version != kVersion) {
+  if (version != kVersion && version != 1) {
     rd.fail("route file version " + std::to_string(version) + " is not supported (expected " +
             std::to_string(kVersion) + ")");
   }
@@ -303,12 +432,22 @@ Route readRoute(const std::string& path) {
                    &g.hog.cell_size, &g.hog.bins,     &g.hog_dim};
   for (int* f : fields) *f = rd.get<int32_t>("header");
   g.fx = rd.get<double>("header");
+  if (version >= 2) {
+    g.fy = rd.get<double>("header");
+    g.cx = rd.get<double>("header");
+    g.cy = rd.get<double>("header");
+  } else {
+    g.fy = g.fx;
+    g.cx = 0.5 * g.image_width;
+    g.cy = 0.5 * g.image_height;
+  }
   g.hog.clip = rd.get<float>("header");
   g.hog.epsilon = rd.get<float>("header");
   for (int* f : fields) {
     if (*f <= 0 || *f > 1'000'000) rd.fail("corrupt route header");
   }
-  if (!(g.fx > 0.0) || !g.hog.validate().empty() ||
+  if (!(g.fx > 0.0) || !(g.fy > 0.0) || !std::isfinite(g.cx) || !std::isfinite(g.cy) ||
+      !g.hog.validate().empty() ||
       g.hog_dim !=
           (g.desc_width / g.hog.cell_size) * (g.desc_height / g.hog.cell_size) * g.hog.bins ||
       g.view_width > g.image_width) {

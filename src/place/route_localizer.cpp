@@ -51,6 +51,12 @@ const float* RouteLocalizer::placeDesc(int i) const {
 }
 
 std::vector<std::vector<float>> RouteLocalizer::describe(const cv::Mat& image) const {
+  if (query_camera_) {
+    WF_ASSERT(warp_.query_width == image.cols && warp_.query_height == image.rows,
+              "describe() before the view warp was made for this image size");
+    return params_.seq.use_hog ? routeHogsWarped(image, route_.geom, warp_)
+                               : routeThumbsWarped(image, route_.geom, warp_);
+  }
   std::vector<double> centres(offsets_deg_.size());
   for (size_t k = 0; k < offsets_deg_.size(); ++k) {
     centres[k] = 0.5 * image.cols + route_.geom.fx * std::tan(offsets_deg_[k] * M_PI / 180.0);
@@ -83,7 +89,16 @@ std::vector<float> RouteLocalizer::differences(const std::vector<std::vector<flo
 
 RouteFix RouteLocalizer::process(const cv::Mat& image, int query_index) {
   if (image.empty()) throw InputError("empty query image");
-  if (image.cols < route_.geom.view_width) {
+  if (query_camera_) {
+    if (warp_.query_width != image.cols || warp_.query_height != image.rows) {
+      warp_ = makeViewWarp(route_.geom, *query_camera_, image.cols, image.rows, offsets_deg_,
+                           !params_.seq.use_hog);
+    }
+    const int centre = static_cast<int>(offsets_deg_.size() / 2);
+    if (warp_.map_x[centre].empty()) {
+      throw InputError("the recorded view does not fit in the query camera's image");
+    }
+  } else if (image.cols < route_.geom.view_width) {
     throw InputError("query image is " + std::to_string(image.cols) +
                      " px wide, narrower than the recorded view (" +
                      std::to_string(route_.geom.view_width) + " px)");
@@ -158,6 +173,7 @@ std::vector<RouteFix> followRoute(const Route& route, const io::ImageFolder& que
                                   bool show_progress) {
   if (every < 1) throw InputError("every must be >= 1");
   RouteLocalizer loc(route, params);
+  if (query.camera()) loc.setQueryCamera(*query.camera());
   std::vector<RouteFix> fixes;
   std::optional<ProgressReporter> progress;
   if (show_progress) progress.emplace("route follow", static_cast<int64_t>(query.size()));

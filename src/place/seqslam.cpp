@@ -30,6 +30,8 @@ std::string DpParams::validate() const {
     return "dp steps must satisfy 0 <= min_step <= max_step <= 50";
   }
   if (!(step_penalty >= 0.0f)) return "dp step_penalty must be >= 0";
+  if (!(change_penalty >= 0.0f)) return "dp change_penalty must be >= 0";
+  if (no_double_stop && max_step < 1) return "dp no_double_stop needs max_step >= 1";
   return "";
 }
 
@@ -49,9 +51,56 @@ std::string SeqSlamParams::validate() const {
   return line.validate();
 }
 
+namespace {
+
+// DP over (place, last step) states: C_k(i, s) = cols[k][i] + step_penalty |s - 1| +
+// min_s' C_{k-1}(i - s, s') + change_penalty |s - s'| (s' = s = 0 forbidden with
+// no_double_stop). Paths that would start before place 0 start at place 0.
+std::vector<float> dpSpeedStateCosts(const std::vector<const float*>& cols, int n,
+                                     const DpParams& p) {
+  const int S = p.max_step - p.min_step + 1;
+  constexpr float kInf = std::numeric_limits<float>::infinity();
+  std::vector<float> prev(static_cast<size_t>(n) * S), cur(prev.size());
+  for (int i = 0; i < n; ++i) {
+    for (int a = 0; a < S; ++a) prev[static_cast<size_t>(i) * S + a] = cols[0][i];
+  }
+  for (size_t k = 1; k < cols.size(); ++k) {
+    const float* c = cols[k];
+    for (int i = 0; i < n; ++i) {
+      for (int a = 0; a < S; ++a) {
+        const int s = p.min_step + a;
+        const int j = std::max(0, i - s);
+        const float* pj = &prev[static_cast<size_t>(j) * S];
+        float best = kInf;
+        for (int b = 0; b < S; ++b) {
+          const int s2 = p.min_step + b;
+          if (p.no_double_stop && s == 0 && s2 == 0) continue;
+          best = std::min(best, pj[b] + p.change_penalty * static_cast<float>(std::abs(s - s2)));
+        }
+        cur[static_cast<size_t>(i) * S + a] =
+            c[i] + best + p.step_penalty * static_cast<float>(std::abs(s - 1));
+      }
+    }
+    std::swap(prev, cur);
+  }
+  std::vector<float> out(n);
+  const float inv = 1.0f / static_cast<float>(cols.size());
+  for (int i = 0; i < n; ++i) {
+    const float* pi = &prev[static_cast<size_t>(i) * S];
+    out[i] = *std::min_element(pi, pi + S) * inv;
+  }
+  return out;
+}
+
+}  // namespace
+
 std::vector<float> dpSequenceCosts(const std::vector<const float*>& cols, int n, const DpParams& p,
                                    std::vector<int>* path) {
   WF_ASSERT(!cols.empty() && n > 0, "dp needs at least one column and one place");
+  if (p.change_penalty > 0.0f || p.no_double_stop) {
+    WF_ASSERT(path == nullptr, "the speed-state dp does not return paths");
+    return dpSpeedStateCosts(cols, n, p);
+  }
   const size_t k_count = cols.size();
   constexpr float kInf = std::numeric_limits<float>::infinity();
   std::vector<float> prev(cols[0], cols[0] + n), cur(n);

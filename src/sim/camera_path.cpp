@@ -20,6 +20,11 @@ std::string WalkParams::validate() const {
   if (corner_radius_m < 0) return "corner_radius_m must be >= 0";
   if (!(accel_mps2 > 0)) return "accel_mps2 must be > 0";
   if (!(laps >= 1)) return "laps must be >= 1";
+  if (!(zigzag_m >= 0 && zigzag_m <= 2)) return "zigzag_m must be in [0, 2]";
+  if (!(zigzag_period_m >= 1)) return "zigzag_period_m must be >= 1";
+  if (speed_min_mps != 0 &&
+      !(speed_min_mps > 0.05 && speed_max_mps >= speed_min_mps && speed_max_mps < 5))
+    return "speed range must satisfy 0.05 < speed_min_mps <= speed_max_mps < 5";
   return {};
 }
 
@@ -91,6 +96,7 @@ class WalkPath : public CameraPath {
     std::uniform_real_distribution<double> U(0, 1);
     for (int i = 0; i < 6; ++i)
       turn_freq_.push_back(0.05 + 0.25 * U(rng)), turn_phase_.push_back(6.28 * U(rng));
+    if (p.speed_min_mps > 0) buildSpeedTable(rng);
   }
   double duration() const override { return t_total_; }
   SE3 pose(double t) const override {
@@ -103,11 +109,18 @@ class WalkPath : public CameraPath {
     for (int k = 0; k < K; ++k) pos += line_.at(s + r * (2.0 * k / (K - 1) - 1.0));
     pos /= K;
     const Vec2 ahead = line_.at(s + 0.5 + r) - line_.at(std::max(0.0, s - 0.2 - r));
-    const double yaw = std::atan2(ahead.y(), ahead.x());
+    double yaw = std::atan2(ahead.y(), ahead.x());
     const double speed = speedAt(t) / std::max(p_.speed_mps, 1e-6);
     const double ph = 2 * M_PI * p_.step_hz * t;
     const Vec2 left(-std::sin(yaw), std::cos(yaw));
     pos += left * (p_.sway_m * speed * std::sin(0.5 * ph));
+    if (p_.zigzag_m > 0) {
+      // Weave across the route, faded in and out over 2 m; face along the weave.
+      const double L = line_.length(), k = 2 * M_PI / p_.zigzag_period_m;
+      const double fade = std::clamp(std::min(s, L - s) / 2.0, 0.0, 1.0);
+      pos += left * (p_.zigzag_m * fade * std::sin(k * s));
+      yaw += std::atan(p_.zigzag_m * fade * k * std::cos(k * s));
+    }
     const double z = z_ + levelAt(s) + p_.eye_height_m + p_.bob_m * speed * std::cos(ph);
     double turn = 0;
     for (size_t i = 0; i < turn_freq_.size(); ++i)
@@ -130,12 +143,44 @@ class WalkPath : public CameraPath {
     }
     return pts;
   }
+  // Varying speed: a smooth random target speed in [min, max] (sum of slow sines), limited
+  // by the acceleration at both ends; arc length integrated every kTableDt seconds.
+  void buildSpeedTable(std::mt19937_64& rng) {
+    std::uniform_real_distribution<double> U(0, 1);
+    double f[3], ph[3];
+    for (int i = 0; i < 3; ++i) f[i] = 0.03 + 0.07 * U(rng), ph[i] = 6.28 * U(rng);
+    const double L = line_.length(), lo = p_.speed_min_mps, hi = p_.speed_max_mps;
+    double s = 0, t = 0, v = 0;
+    table_s_.push_back(0);
+    table_v_.push_back(0);
+    while (s < L && t < 3600) {
+      double w = 0;
+      for (int i = 0; i < 3; ++i) w += std::sin(2 * M_PI * f[i] * t + ph[i]);
+      const double target = lo + (hi - lo) * (0.5 + 0.5 * std::tanh(w));
+      const double stop = std::sqrt(2 * p_.accel_mps2 * std::max(0.0, L - s));
+      v = std::min({target, v + p_.accel_mps2 * kTableDt, stop});
+      v = std::max(v, std::min(0.05, stop));  // never stall before the end
+      s = std::min(L, s + v * kTableDt);
+      t += kTableDt;
+      table_s_.push_back(s);
+      table_v_.push_back(v);
+    }
+    t_total_ = t;
+  }
+  double tableAt(const std::vector<double>& tab, double t) const {
+    const double u = std::clamp(t / kTableDt, 0.0, static_cast<double>(tab.size() - 1));
+    const size_t i = std::min(static_cast<size_t>(u), tab.size() - 1);
+    const size_t j = std::min(i + 1, tab.size() - 1);
+    return tab[i] + (u - i) * (tab[j] - tab[i]);
+  }
   double speedAt(double t) const {
+    if (!table_s_.empty()) return tableAt(table_v_, t);
     if (t < t_ramp_) return p_.accel_mps2 * t;
     if (t > t_total_ - t_ramp_) return p_.accel_mps2 * std::max(0.0, t_total_ - t);
     return vmax_;
   }
   double arc(double t) const {
+    if (!table_s_.empty()) return tableAt(table_s_, t);
     const double L = line_.length();
     if (t < t_ramp_) return 0.5 * p_.accel_mps2 * t * t;
     if (t > t_total_ - t_ramp_) {
@@ -159,6 +204,8 @@ class WalkPath : public CameraPath {
     return sum / K;
   }
   static constexpr double kLevelStep = 0.05;
+  static constexpr double kTableDt = 0.005;
+  std::vector<double> table_s_, table_v_;
   Polyline line_;
   double z_;
   std::vector<double> level_;

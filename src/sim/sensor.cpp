@@ -25,6 +25,7 @@ std::string DepthNoiseParams::validate() const {
 std::string ImageNoiseParams::validate() const {
   if (sigma < 0) return "sigma must be >= 0";
   if (exposure_range < 0 || exposure_range > 0.9) return "exposure_range must be in [0, 0.9]";
+  if (exposure_gain < 0 || exposure_gain > 3) return "exposure_gain must be in [0, 3]";
   if (exposure_time_s < 0 || exposure_time_s > 0.1) return "exposure_time_s must be in [0, 0.1]";
   return {};
 }
@@ -38,6 +39,7 @@ SensorModel::SensorModel(const PinholeCamera& camera, const DepthNoiseParams& de
   for (float& g : gauss_) g = N(rng);
   std::uniform_real_distribution<double> U(-1, 1);
   gain_ = ip_.exposure ? 1.0 + ip_.exposure_range * U(rng) : 1.0;
+  if (ip_.exposure && ip_.exposure_gain > 0) gain_ = ip_.exposure_gain;
   noise_.create(camera.height + kNoiseMargin, (camera.width + kNoiseMargin) * 3, CV_8S);
   for (int y = 0; y < noise_.rows; ++y)
     for (int x = 0; x < noise_.cols; ++x)

@@ -272,6 +272,11 @@ PlannedPath planPath(const map::FloorPlan& plan, const Preset& preset, uint64_t 
     WalkParams wp = preset.motion == "robot" ? robotWalkParams() : WalkParams{};
     if (preset.eye_height_m > 0) wp.eye_height_m = preset.eye_height_m;
     if (preset.pitch_rad != 0.0) wp.pitch_rad = preset.pitch_rad;
+    wp.zigzag_m = preset.zigzag_m;
+    wp.zigzag_period_m = preset.zigzag_period_m;
+    wp.speed_min_mps = preset.speed_min_mps;
+    wp.speed_max_mps = preset.speed_max_mps;
+    if (preset.head_turn_rad >= 0.0) wp.head_turn_rad = preset.head_turn_rad;
     wp.closed = preset.closed;
     wp.laps = preset.laps;
     const int fl = pp.floor;
@@ -298,7 +303,8 @@ std::unique_ptr<SimWorld> SimWorld::make(const map::FloorPlan& plan, const Plann
   std::unique_ptr<SimWorld> w(new SimWorld(params.camera));
   w->path_ = path.path.get();
   w->duration_ = params.duration_s > 0 ? params.duration_s : path.path->duration();
-  w->scene_ = Scene::build(plan, path.floor, params.scene, params.seed);
+  w->scene_ = Scene::build(plan, path.floor, params.scene,
+                           params.scene_seed != 0 ? params.scene_seed : params.seed);
   w->crowd_ = Crowd::make(plan, path.floor, params.crowd, params.people, path.path.get(),
                           w->duration_, &w->scene_, params.seed);
   return w;
@@ -480,8 +486,10 @@ SequenceStats writeSequence(const map::FloorPlan& plan, const PlannedPath& path,
     f << "{\n  \"generator\": \"wayfinder sim\",\n  \"building\": \"" << plan.name()
       << "\",\n  \"floor\": \"" << plan.floors()[path.floor].id
       << "\",\n  \"elevation_m\": " << elevation << ",\n  \"description\": \"" << description
-      << "\",\n  \"seed\": " << params.seed << ",\n  \"fps\": " << params.fps
-      << ",\n  \"frames\": " << n << ",\n  \"depth_scale\": " << params.depth_noise.depth_scale
+      << "\",\n  \"seed\": " << params.seed
+      << ",\n  \"scene_seed\": " << (params.scene_seed != 0 ? params.scene_seed : params.seed)
+      << ",\n  \"fps\": " << params.fps << ",\n  \"frames\": " << n
+      << ",\n  \"depth_scale\": " << params.depth_noise.depth_scale
       << ",\n  \"masks\": \"8-bit PNG, person id per pixel, 0 = background\""
       << ",\n  \"noise\": {\"depth\": " << (params.depth_noise.enabled ? "true" : "false")
       << ", \"image\": " << (params.image_noise.enabled ? "true" : "false")

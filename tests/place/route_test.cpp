@@ -110,9 +110,9 @@ TEST(RouteFile, BadFilesGiveInputErrors) {
   EXPECT_NE(message(write("empty.wfroute", "")).find("not a wayfinder route"), std::string::npos);
   EXPECT_NE(message(write("text.wfroute", "hello world, not a route")).find("not a wayfinder"),
             std::string::npos);
-  std::string v2 = bytes;
-  v2[8] = 2;
-  EXPECT_NE(message(write("v2.wfroute", v2)).find("version 2"), std::string::npos);
+  std::string v3 = bytes;
+  v3[8] = 3;
+  EXPECT_NE(message(write("v3.wfroute", v3)).find("version 3"), std::string::npos);
   EXPECT_NE(message(write("half.wfroute", bytes.substr(0, bytes.size() / 2))).find("truncated"),
             std::string::npos);
   EXPECT_NE(message(write("cut.wfroute", bytes.substr(0, bytes.size() - 2))).find("truncated"),
@@ -233,4 +233,85 @@ TEST(RouteEval, PrecisionRecallCurve) {
   EXPECT_NEAR(c.auc, 1.0 * 0.6 + 0.8 * 0.2, 1e-12);
   // A wrong most-confident fix: no recall at 100% precision.
   EXPECT_DOUBLE_EQ(precisionRecall({0.9, 0.5}, {0, 1}).recall_at_100, 0.0);
+}
+
+namespace {
+
+// A pinhole view of a textured cylinder around the camera (radius 1, every direction
+// visible), turned by yaw_deg to the right: rotations are then exact, as for a walker
+// turning on the spot.
+cv::Mat cylinderView(const cv::Mat& pano, const wayfinder::PinholeCamera& cam, double yaw_deg) {
+  cv::Mat mx(cam.height, cam.width, CV_32F), my(cam.height, cam.width, CV_32F);
+  const double a = yaw_deg * M_PI / 180.0;
+  for (int v = 0; v < cam.height; ++v) {
+    for (int u = 0; u < cam.width; ++u) {
+      const double x = (u - cam.cx) / cam.fx, y = (v - cam.cy) / cam.fy;
+      const double wx = std::cos(a) * x + std::sin(a), wz = -std::sin(a) * x + std::cos(a);
+      const double phi = std::atan2(wx, wz), r = std::hypot(wx, wz);
+      mx.at<float>(v, u) = static_cast<float>((phi / (2 * M_PI) + 0.5) * pano.cols);
+      my.at<float>(v, u) = static_cast<float>((0.5 + 0.25 * y / r) * pano.rows);
+    }
+  }
+  cv::Mat out;
+  cv::remap(pano, out, mx, my, cv::INTER_LINEAR, cv::BORDER_WRAP);
+  return out;
+}
+
+wayfinder::PinholeCamera cameraWithHfov(double hfov_deg) {
+  wayfinder::PinholeCamera c;
+  c.width = 640;
+  c.height = 480;
+  c.fx = c.fy = 320.0 / std::tan(0.5 * hfov_deg * M_PI / 180.0);
+  c.cx = 319.5;
+  c.cy = 239.5;
+  return c;
+}
+
+}  // namespace
+
+// The route camera is a 62-degree pinhole (half of it recorded); the query camera a
+// 120-degree one turned away from the recorded view. Resampling through both camera models
+// must find the turn to within 2 degrees over the whole +-40-degree scan, and the online
+// pipeline must match each frame to its place.
+TEST(RouteHeading, WideQueryCameraFindsTurnAcrossScanRange) {
+  const wayfinder::PinholeCamera rec = cameraWithHfov(61.7), wide = cameraWithHfov(120.0);
+  std::vector<cv::Mat> panos;
+  for (int i = 0; i < 5; ++i) panos.push_back(scene(2048, 512, 300 + i));
+  RouteViewParams vp;
+  vp.view_fraction = 0.5;
+  Route r;
+  r.geom = makeRouteGeometry(rec.width, rec.height, rec.fx, vp);
+  r.geom.cx = rec.cx;
+  r.geom.cy = rec.cy;
+  for (size_t i = 0; i < panos.size(); ++i) {
+    const cv::Mat im = cylinderView(panos[i], rec, 0.0);
+    const auto d = routeHogAt(im, r.geom, 0.5 * im.cols);
+    const auto t = routeThumbAt(im, r.geom, 0.5 * im.cols);
+    r.places.push_back(RoutePlace{});
+    r.hog.insert(r.hog.end(), d.begin(), d.end());
+    r.thumbs.insert(r.thumbs.end(), t.begin(), t.end());
+  }
+  for (double turn : {-37.0, -20.0, -7.5, 0.0, 12.0, 25.0, 38.0}) {
+    RouteLocalizerParams lp;
+    lp.seq.ds = 2;
+    lp.match_offset_stride = 1;  // this fine random texture decorrelates within 5 degrees
+    RouteLocalizer loc(r, lp);
+    loc.setQueryCamera(wide);
+    int matched = 0, heading_ok = 0;
+    for (size_t i = 0; i < panos.size(); ++i) {
+      // The camera looks `turn` to the left of the recorded view: turn right by `turn`.
+      const RouteFix f = loc.process(cylinderView(panos[i], wide, -turn), static_cast<int>(i));
+      ASSERT_TRUE(f.heading_valid);
+      EXPECT_GE(f.heading_range_deg, 40.0);
+      matched += f.place == static_cast<int>(i);
+      heading_ok += std::abs(f.heading_deg - turn) <= 2.0;
+    }
+    EXPECT_EQ(matched, static_cast<int>(panos.size())) << "turn " << turn;
+    EXPECT_EQ(heading_ok, static_cast<int>(panos.size())) << "turn " << turn;
+  }
+  // A query camera too narrow for the recorded view is an input error.
+  RouteLocalizer narrow(r, RouteLocalizerParams{});
+  narrow.setQueryCamera(cameraWithHfov(20.0));
+  EXPECT_THROW(narrow.process(cylinderView(panos[0], cameraWithHfov(20.0), 0.0)),
+               wayfinder::InputError);
 }

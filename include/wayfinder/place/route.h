@@ -3,6 +3,7 @@
 /// metre of travel, each stored as a HOG descriptor and a patch-normalized grey thumbnail,
 /// in a small versioned binary file (.wfroute).
 
+#include <wayfinder/core/camera.h>
 #include <wayfinder/core/time.h>
 #include <wayfinder/io/image_folder.h>
 #include <wayfinder/vision/hog.h>
@@ -34,6 +35,8 @@ struct RouteGeometry {
   int image_height = 0;                   ///< height of the recorded camera images, px
   int view_width = 0;                     ///< width of the recorded view cut from them, px
   double fx = 0.0;                        ///< focal length of the camera images, px
+  double fy = 0.0;                        ///< vertical focal length, px (file version 1: fx)
+  double cx = 0.0, cy = 0.0;              ///< principal point, px (version 1: image centre)
   int desc_width = 0, desc_height = 0;    ///< size the view is resized to for HOG, px
   int thumb_width = 0, thumb_height = 0;  ///< thumbnail size, px
   int patch_size = 8;                     ///< thumbnail patch-normalization side, px
@@ -59,6 +62,26 @@ std::vector<float> routeThumbAt(const cv::Mat& image, const RouteGeometry& geom,
 /// leave the image are empty. Thread-safe.
 std::vector<std::vector<float>> routeThumbsAt(const cv::Mat& image, const RouteGeometry& geom,
                                               const std::vector<double>& centres_x);
+/// Resampling of a query camera's image into the recorded view turned by yaw offsets (right
+/// positive) through both pinhole models, so that a wider or other query camera can be
+/// scanned at the recorded view's angular resolution. Plain value type.
+struct ViewWarp {
+  int query_width = 0, query_height = 0;  ///< query image size the maps are for, px
+  double pre_scale = 1.0;                 ///< the query is first resized by this (anti-aliasing)
+  int out_width = 0, out_height = 0;      ///< size of each resampled view, px
+  std::vector<cv::Mat> map_x, map_y;      ///< per offset (CV_32F); empty: leaves the query
+};
+/// Maps for `yaw_deg` offsets of a query camera (intrinsics scaled to width x height) into
+/// the route's HOG view (`thumb` false; one extra column each side for the gradients) or
+/// its thumbnail (`thumb` true). Throws InputError on a bad camera.
+ViewWarp makeViewWarp(const RouteGeometry& geom, const PinholeCamera& query, int width, int height,
+                      const std::vector<double>& yaw_deg, bool thumb);
+/// HOG of each resampled view (empty where the view leaves the query). Thread-safe.
+std::vector<std::vector<float>> routeHogsWarped(const cv::Mat& image, const RouteGeometry& geom,
+                                                const ViewWarp& warp);
+/// Thumbnails of each resampled view (empty where the view leaves the query). Thread-safe.
+std::vector<std::vector<float>> routeThumbsWarped(const cv::Mat& image, const RouteGeometry& geom,
+                                                  const ViewWarp& warp);
 /// Patch normalization of a float grey image in place: each patch x patch block gets
 /// zero mean and unit standard deviation (flat blocks become 0).
 void patchNormalize(cv::Mat& grey_f32, int patch);

@@ -9,6 +9,7 @@
 #include <wayfinder/place/route.h>
 #include <wayfinder/place/seqslam.h>
 #include <opencv2/core/mat.hpp>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -52,8 +53,13 @@ class RouteLocalizer {
   /// Keeps a reference to `route`, which must outlive the localizer. Throws InputError.
   RouteLocalizer(const Route& route, const RouteLocalizerParams& params);
 
-  /// Processes the next query frame (BGR or grey, the route camera's focal length and height).
-  /// Throws InputError if the image cannot hold the recorded view.
+  /// Query frames come from this camera (e.g. wider than the recorded one): views are then
+  /// resampled through both camera models instead of cut as pixel windows.
+  void setQueryCamera(const PinholeCamera& camera) { query_camera_ = camera; }
+
+  /// Processes the next query frame (BGR or grey). Without a query camera it must have the
+  /// route camera's focal length and height. Throws InputError if the image cannot hold the
+  /// recorded view.
   RouteFix process(const cv::Mat& image, int query_index = 0);
 
   /// Difference of one query descriptor set to every place (exposed for benchmarks).
@@ -74,6 +80,8 @@ class RouteLocalizer {
   const Route& route_;
   RouteLocalizerParams params_;
   std::vector<double> offsets_deg_;
+  std::optional<PinholeCamera> query_camera_;
+  ViewWarp warp_;  // for query_camera_ at the last image size
   SequenceMatcher matcher_;
   MarkovLocalizer markov_;
   int frames_ = 0;
@@ -81,7 +89,8 @@ class RouteLocalizer {
   int dim() const;
 };
 
-/// Runs a localizer over every `every`-th frame of `query`. Throws InputError / IoError.
+/// Runs a localizer over every `every`-th frame of `query` (with its camera model when the
+/// folder has one). Throws InputError / IoError.
 std::vector<RouteFix> followRoute(const Route& route, const io::ImageFolder& query,
                                   const RouteLocalizerParams& params, int every = 1,
                                   bool show_progress = false);

@@ -20,6 +20,11 @@ struct DpParams {
   int min_step = 0;           ///< fewest places advanced per query frame (speed ratio bound)
   int max_step = 3;           ///< most places advanced per query frame (speed ratio bound)
   float step_penalty = 3.0f;  ///< cost added per place of |step - 1|, normalized units
+  /// Cost per place of change between consecutive steps (the DP then runs over (place, last
+  /// step) states, so a steady speed other than 1 place per frame is cheap when step_penalty
+  /// is small), normalized units; 0 with no_double_stop false: the plain place DP.
+  float change_penalty = 0.0f;
+  bool no_double_stop = false;  ///< forbid two zero steps in a row (speed ratio >= 1/2)
   /// Empty when valid; otherwise what is wrong.
   std::string validate() const;
 };
@@ -27,7 +32,9 @@ struct DpParams {
 /// Best path cost per end place through `cols` (oldest first; each column holds one cost per
 /// route place, lower is better): C_k(i) = cols[k][i] + min_s C_{k-1}(i - s) + penalty, s in
 /// [min_step, max_step]. Returns the mean cost per frame of the best path ending at each place
-/// in the last column; `path` (if given) receives the best path's places, oldest first.
+/// in the last column; `path` (if given) receives the best path's places, oldest first
+/// (plain place DP only). With change_penalty > 0 or no_double_stop the state is (place,
+/// last step) and a step change costs change_penalty per place.
 std::vector<float> dpSequenceCosts(const std::vector<const float*>& cols, int n,
                                    const DpParams& params, std::vector<int>* path = nullptr);
 

@@ -40,6 +40,10 @@ struct WalkParams {
   double accel_mps2 = 0.8;       ///< start/stop acceleration, m/s^2
   double laps = 1.0;             ///< how many times to walk a closed route
   bool closed = false;           ///< route returns to its start (a loop)
+  double zigzag_m = 0.0;         ///< zig-zag walk: lateral amplitude, m (0: straight)
+  double zigzag_period_m = 8.0;  ///< zig-zag: metres of travel per left-right cycle
+  double speed_min_mps = 0.0;    ///< varying speed: slowest, m/s (0: constant speed_mps)
+  double speed_max_mps = 0.0;    ///< varying speed: fastest, m/s
   /// Empty when valid; otherwise what is wrong.
   std::string validate() const;
 };
@@ -48,8 +52,11 @@ struct WalkParams {
 using FloorLevelFn = std::function<double(const map::Vec2&)>;
 
 /// Walks a 2D route (plan points on one floor, metres) at floor elevation `floor_z`.
-/// `seed` drives the head turns. With `floor_level`, the camera height follows the floor
-/// (sampled once here, every 5 cm of the route, and smoothed over a stride): steps.
+/// `seed` drives the head turns and speed changes. A zig-zag walk weaves +-zigzag_m
+/// across the route (faded in and out over its first and last 2 m) and faces along the
+/// weave; with speed_min_mps > 0 the speed varies smoothly in [speed_min_mps, speed_max_mps]. With
+/// `floor_level`, the camera height follows the floor (sampled once here, every 5 cm of the route,
+/// and smoothed over a stride): steps.
 std::unique_ptr<CameraPath> makeWalkPath(const std::vector<map::Vec2>& route, double floor_z,
                                          const WalkParams& params, uint64_t seed,
                                          const FloorLevelFn& floor_level = {});

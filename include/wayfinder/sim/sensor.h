@@ -39,6 +39,7 @@ struct ImageNoiseParams {
   double sigma = 2.5;              ///< additive noise std, grey levels
   bool exposure = true;            ///< per-run gain (and a slow drift within the run)
   double exposure_range = 0.2;     ///< per-run gain in [1 - r, 1 + r]
+  double exposure_gain = 0.0;      ///< fixed per-run gain instead (0: random in the range)
   bool motion_blur = true;         ///< blur along the image motion
   double exposure_time_s = 0.012;  ///< shutter time for the blur, s
   /// Empty when valid; otherwise what is wrong.

@@ -24,6 +24,8 @@ struct SequenceParams {
   double duration_s = 0.0;  ///< length, s; 0 = the camera path's natural length
   int people = 5;           ///< people besides the sitting ones
   uint64_t seed = 1;        ///< one seed for textures, people, noise, IMU
+  uint64_t scene_seed = 0;  ///< seed of the building's textures instead (0: `seed`), so that
+                            ///< two runs can see the same building with other people and noise
   PinholeCamera camera;     ///< intrinsics (default TUM freiburg3), no distortion
   SceneParams scene;
   CrowdParams crowd;
@@ -60,7 +62,12 @@ struct Preset {
   double sitting_distance_m = 2.2;  ///< see CrowdParams
   double eye_height_m = 0.0;        ///< walk: camera height, m (0 = default 1.6; robot 0.8)
   std::string description;
-  double pitch_rad = 0.0;  ///< walk: camera pitch, rad, negative = down (0 = default)
+  double pitch_rad = 0.0;        ///< walk: camera pitch, rad, negative = down (0 = default)
+  double zigzag_m = 0.0;         ///< walk: zig-zag amplitude across the route, m (0: none)
+  double zigzag_period_m = 8.0;  ///< walk: metres of travel per zig-zag cycle
+  double speed_min_mps = 0.0;    ///< walk: varying speed, slowest, m/s (0: constant)
+  double speed_max_mps = 0.0;    ///< walk: varying speed, fastest, m/s
+  double head_turn_rad = -1.0;   ///< walk: head turn amplitude, rad (< 0: the default)
 };
 
 /// The presets (office_walk, office_loop, station_crowd, walking_xyz, walking_static,
