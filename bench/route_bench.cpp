@@ -1,12 +1,15 @@
 // Per-query-frame cost of route localization against routes of 250..2000 places:
 // improved SeqSLAM (HOG + DP + Markov + heading scan) and plain SeqSLAM, for Nordland-size
-// 64x32 images and for 320x240 query images with a half-width recorded view (17-offset scan).
+// 64x32 images, for 320x240 query images with a half-width recorded view (17-offset scan),
+// and for the rendered-route setting: a 640x480 route camera (freiburg3, half-width view)
+// queried by a 120-degree 640x480 camera, resampled through both camera models.
 #include <benchmark/benchmark.h>
 
 #include <wayfinder/place/route.h>
 #include <wayfinder/place/route_localizer.h>
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
+#include <cmath>
 #include <random>
 
 namespace wp = wayfinder::place;
@@ -49,14 +52,41 @@ wp::Route makeRoute(int n, bool wide) {
   return r;
 }
 
-void run(benchmark::State& state, bool improved, bool wide) {
+// Route of n places recorded by a 640x480 freiburg3 camera with a half-width view.
+wp::Route makeCameraRoute(int n) {
+  wp::RouteViewParams vp;
+  vp.view_fraction = 0.5;
+  wp::Route r;
+  r.geom = wp::makeRouteGeometry(640, 480, 535.4, vp);
+  std::mt19937 rng(2);
+  std::normal_distribution<float> noise(0.0f, 0.01f);
+  const std::vector<float> h = wp::routeHogAt(texture(640, 480, 7), r.geom, 320.0);
+  const std::vector<float> t = wp::routeThumbAt(texture(640, 480, 7), r.geom, 320.0);
+  for (int i = 0; i < n; ++i) {
+    r.places.push_back(wp::RoutePlace{});
+    for (float v : h) r.hog.push_back(v + noise(rng));
+    for (float v : t) r.thumbs.push_back(v + noise(rng));
+  }
+  return r;
+}
+
+void run(benchmark::State& state, bool improved, bool wide, bool camera = false) {
   const int n = static_cast<int>(state.range(0));
-  const wp::Route route = makeRoute(n, wide);
+  const wp::Route route = camera ? makeCameraRoute(n) : makeRoute(n, wide);
   const wp::RouteLocalizerParams params =
       improved ? wp::RouteLocalizerParams{} : wp::RouteLocalizerParams::plainSeqSlam();
   wp::RouteLocalizer loc(route, params);
   std::vector<cv::Mat> queries;
-  for (int k = 0; k < 8; ++k) queries.push_back(texture(wide ? 320 : 64, wide ? 240 : 32, 100 + k));
+  if (camera) {
+    wayfinder::PinholeCamera cam;
+    cam.fx = cam.fy = 320.0 / std::tan(60.0 * M_PI / 180.0);
+    cam.cx = 320.0;
+    cam.cy = 240.0;
+    loc.setQueryCamera(cam);
+    for (int k = 0; k < 8; ++k) queries.push_back(texture(640, 480, 100 + k));
+  }
+  for (int k = 0; k < 8 && !camera; ++k)
+    queries.push_back(texture(wide ? 320 : 64, wide ? 240 : 32, 100 + k));
   size_t k = 0;
   for (auto _ : state) {
     const wp::RouteFix f = loc.process(queries[k++ % queries.size()]);
@@ -69,6 +99,8 @@ void BM_Improved_64x32(benchmark::State& s) { run(s, true, false); }
 void BM_PlainSeqSlam_64x32(benchmark::State& s) { run(s, false, false); }
 void BM_Improved_320x240_scan(benchmark::State& s) { run(s, true, true); }
 void BM_PlainSeqSlam_320x240(benchmark::State& s) { run(s, false, true); }
+void BM_Improved_640x480_hfov120(benchmark::State& s) { run(s, true, true, true); }
+void BM_PlainSeqSlam_640x480_hfov120(benchmark::State& s) { run(s, false, true, true); }
 
 }  // namespace
 
@@ -77,5 +109,7 @@ BENCHMARK(BM_Improved_64x32)->ROUTE_SIZES;
 BENCHMARK(BM_PlainSeqSlam_64x32)->ROUTE_SIZES;
 BENCHMARK(BM_Improved_320x240_scan)->ROUTE_SIZES;
 BENCHMARK(BM_PlainSeqSlam_320x240)->ROUTE_SIZES;
+BENCHMARK(BM_Improved_640x480_hfov120)->ROUTE_SIZES;
+BENCHMARK(BM_PlainSeqSlam_640x480_hfov120)->ROUTE_SIZES;
 
 BENCHMARK_MAIN();

@@ -117,6 +117,7 @@ void runFollow(const RouteCliOptions& o) {
   const wio::ImageFolder q = openDataset(o);
   const auto fixes =
       wp::followRoute(route, q, methodParams(o.mode, o), o.every, isatty(fileno(stderr)));
+  const std::vector<int> truth = wp::trueRoutePlaces(route, q, true);
   if (!o.json) std::printf("# query place probability heading_deg ms\n");
   for (const wp::RouteFix& f : fixes) {
     if (o.json) {
@@ -127,6 +128,13 @@ void runFollow(const RouteCliOptions& o) {
                           {"ratio", f.ratio},
                           {"ms", f.process_ms}};
       j["heading_deg"] = f.heading_valid ? nlohmann::json(f.heading_deg) : nlohmann::json();
+      // Ground truth, when the query has poses (rendered or TUM folders).
+      if (truth[f.query_index] >= 0 && q.frames()[f.query_index].T_world_cam_gt) {
+        j["true_place"] = truth[f.query_index];
+        const double th =
+            wp::trueHeadingDeg(route, truth[f.query_index], q.frames()[f.query_index]);
+        if (std::isfinite(th)) j["true_heading_deg"] = th;
+      }
       std::printf("%s\n", j.dump().c_str());
     } else {
       std::printf("%d %d %.4f %s %.3f\n", f.query_index, f.place, f.probability,

@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <cstring>
 #include <fstream>
+#include <functional>
 #include <opencv2/imgproc.hpp>
 
 namespace wayfinder::place {
@@ -87,10 +88,15 @@ ViewWarp makeViewWarp(const RouteGeometry& g, const PinholeCamera& query, int wi
   w.out_width = vw + 2 * pad;
   w.out_height = vh;
   w.pre_scale = std::min(1.0, g.fx * s / qfx);
-  const double p = w.pre_scale;
   const double limit_x = width - 0.5, limit_y = height - 0.5;
   for (double yaw : yaw_deg) {
     const double a = yaw * M_PI / 180.0, ca = std::cos(a), sa = std::sin(a);
+    // Magnification of the query at the view's centre, relative to its axis: 1/cos^2 across,
+    // 1/cos along the height; their geometric mean picks a level of half octaves.
+    const double mag = std::pow(std::max(std::abs(ca), 0.05), -1.5);
+    const int level = std::clamp(static_cast<int>(std::lround(2.0 * std::log2(mag))), 0, 4);
+    const double p = w.pre_scale * std::pow(2.0, -0.5 * level);
+    w.level.push_back(level);
     cv::Mat mx(w.out_height, w.out_width, CV_32F), my(w.out_height, w.out_width, CV_32F);
     bool fits = true;
     for (int v = 0; v < w.out_height && fits; ++v) {
@@ -127,17 +133,29 @@ namespace {
 std::vector<cv::Mat> warpedViews(const cv::Mat& image, const ViewWarp& w) {
   WF_ASSERT(image.cols == w.query_width && image.rows == w.query_height,
             "view warp was made for another image size");
-  cv::Mat grey = toGrey(image), small = grey;
-  if (w.pre_scale < 0.999) {
-    cv::resize(grey, small,
-               cv::Size(std::max(1, static_cast<int>(std::lround(grey.cols * w.pre_scale))),
-                        std::max(1, static_cast<int>(std::lround(grey.rows * w.pre_scale)))),
-               0, 0, cv::INTER_AREA);
-  }
+  const cv::Mat grey = toGrey(image);
+  std::vector<cv::Mat> levels(5);
+  // Each level from the one above it (area averaging), so only level 0 reads the full image.
+  std::function<const cv::Mat&(int)> levelImage = [&](int l) -> const cv::Mat& {
+    if (levels[l].empty()) {
+      const double p = w.pre_scale * std::pow(2.0, -0.5 * l);
+      const cv::Mat& src = l == 0 ? grey : levelImage(l - 1);
+      if (p > 0.999) {
+        levels[l] = grey;
+      } else {
+        cv::resize(src, levels[l],
+                   cv::Size(std::max(1, static_cast<int>(std::lround(grey.cols * p))),
+                            std::max(1, static_cast<int>(std::lround(grey.rows * p)))),
+                   0, 0, cv::INTER_AREA);
+      }
+    }
+    return levels[l];
+  };
   std::vector<cv::Mat> out(w.map_x.size());
   for (size_t k = 0; k < out.size(); ++k) {
     if (w.map_x[k].empty()) continue;
-    cv::remap(small, out[k], w.map_x[k], w.map_y[k], cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+    cv::remap(levelImage(w.level[k]), out[k], w.map_x[k], w.map_y[k], cv::INTER_LINEAR,
+              cv::BORDER_REPLICATE);
   }
   return out;
 }

@@ -4,6 +4,9 @@
 #include <algorithm>
 #include <cmath>
 #include <opencv2/imgproc.hpp>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 namespace wayfinder::vision {
 
@@ -39,31 +42,35 @@ HogGradients computeHogGradients(const cv::Mat& image, const HogParams& params) 
   out.w1.resize(n);
   const int nb = params.bins;
   const float bin_width = static_cast<float>(M_PI) / static_cast<float>(nb);
+  // Central differences with replicated borders, then magnitude and angle in one vectorized
+  // pass (cv::cartToPolar: angle accurate to about 0.3 degrees, far below a bin).
+  cv::Mat gx, gy, mag, ang;
+  const cv::Mat kx = (cv::Mat_<float>(1, 3) << -1.0f, 0.0f, 1.0f);
+  cv::filter2D(g, gx, CV_32F, kx, cv::Point(-1, -1), 0.0, cv::BORDER_REPLICATE);
+  cv::filter2D(g, gy, CV_32F, kx.t(), cv::Point(-1, -1), 0.0, cv::BORDER_REPLICATE);
+  cv::cartToPolar(gx, gy, mag, ang, false);
+  const float pi = static_cast<float>(M_PI);
   for (int y = 0; y < g.rows; ++y) {
-    const float* row = g.ptr<float>(y);
-    const float* up = g.ptr<float>(std::max(y - 1, 0));
-    const float* down = g.ptr<float>(std::min(y + 1, g.rows - 1));
+    const float* m = mag.ptr<float>(y);
+    const float* a = ang.ptr<float>(y);
     for (int x = 0; x < g.cols; ++x) {
       const size_t i = static_cast<size_t>(y) * g.cols + x;
-      const float gx = row[std::min(x + 1, g.cols - 1)] - row[std::max(x - 1, 0)];
-      const float gy = down[x] - up[x];
-      const float mag = std::sqrt(gx * gx + gy * gy);
-      if (mag <= 0.0f) {
+      if (m[x] <= 0.0f) {
         out.b0[i] = out.b1[i] = 0;
         out.w0[i] = out.w1[i] = 0.0f;
         continue;
       }
-      float ang = std::atan2(gy, gx);
-      if (ang < 0.0f) ang += static_cast<float>(M_PI);  // unsigned orientation in [0, pi]
+      float an = a[x];  // [0, 2 pi) -> unsigned orientation in [0, pi)
+      if (an >= pi) an -= pi;
+      if (an >= pi) an = 0.0f;
       // Linear interpolation between the two nearest bin centres (circular).
-      const float pos = ang / bin_width - 0.5f;
-      int b0 = static_cast<int>(std::floor(pos));
+      const float pos = an / bin_width - 0.5f;
+      const int b0 = static_cast<int>(std::floor(pos));
       const float frac = pos - static_cast<float>(b0);
-      int b1 = b0 + 1;
-      out.b0[i] = static_cast<uint8_t>((b0 % nb + nb) % nb);
-      out.b1[i] = static_cast<uint8_t>((b1 % nb + nb) % nb);
-      out.w0[i] = mag * (1.0f - frac);
-      out.w1[i] = mag * frac;
+      out.b0[i] = static_cast<uint8_t>(b0 < 0 ? b0 + nb : b0);
+      out.b1[i] = static_cast<uint8_t>(b0 + 1 >= nb ? b0 + 1 - nb : b0 + 1);
+      out.w0[i] = m[x] * (1.0f - frac);
+      out.w1[i] = m[x] * frac;
     }
   }
   return out;
@@ -133,16 +140,25 @@ HogDescriptor computeHog(const cv::Mat& image, const HogParams& params) {
 
 float meanAbsDiff(const float* a, const float* b, size_t n) {
   if (n == 0) return 0.0f;
-  float s0 = 0.0f, s1 = 0.0f, s2 = 0.0f, s3 = 0.0f;
   size_t i = 0;
-  for (; i + 4 <= n; i += 4) {
-    s0 += std::fabs(a[i] - b[i]);
-    s1 += std::fabs(a[i + 1] - b[i + 1]);
-    s2 += std::fabs(a[i + 2] - b[i + 2]);
-    s3 += std::fabs(a[i + 3] - b[i + 3]);
+  float sum = 0.0f;
+#if defined(__SSE2__)
+  // x86-64 always has SSE2: 8 floats per step in two accumulators (|x| = x with the sign
+  // bit cleared).
+  const __m128 sign = _mm_set1_ps(-0.0f);
+  __m128 acc0 = _mm_setzero_ps(), acc1 = _mm_setzero_ps();
+  for (; i + 8 <= n; i += 8) {
+    acc0 =
+        _mm_add_ps(acc0, _mm_andnot_ps(sign, _mm_sub_ps(_mm_loadu_ps(a + i), _mm_loadu_ps(b + i))));
+    acc1 = _mm_add_ps(
+        acc1, _mm_andnot_ps(sign, _mm_sub_ps(_mm_loadu_ps(a + i + 4), _mm_loadu_ps(b + i + 4))));
   }
-  for (; i < n; ++i) s0 += std::fabs(a[i] - b[i]);
-  return (s0 + s1 + s2 + s3) / static_cast<float>(n);
+  float lanes[4];
+  _mm_storeu_ps(lanes, _mm_add_ps(acc0, acc1));
+  sum = (lanes[0] + lanes[1]) + (lanes[2] + lanes[3]);
+#endif
+  for (; i < n; ++i) sum += std::fabs(a[i] - b[i]);
+  return sum / static_cast<float>(n);
 }
 
 }  // namespace wayfinder::vision

@@ -68,8 +68,11 @@ std::vector<std::vector<float>> routeThumbsAt(const cv::Mat& image, const RouteG
 struct ViewWarp {
   int query_width = 0, query_height = 0;  ///< query image size the maps are for, px
   double pre_scale = 1.0;                 ///< the query is first resized by this (anti-aliasing)
-  int out_width = 0, out_height = 0;      ///< size of each resampled view, px
-  std::vector<cv::Mat> map_x, map_y;      ///< per offset (CV_32F); empty: leaves the query
+  /// Per offset: the query is resized by pre_scale * 2^(-level/2) before sampling, so that
+  /// the view far off the axis (where a pinhole's pixels grow) is not aliased.
+  std::vector<int> level;
+  int out_width = 0, out_height = 0;  ///< size of each resampled view, px
+  std::vector<cv::Mat> map_x, map_y;  ///< per offset (CV_32F); empty: leaves the query
 };
 /// Maps for `yaw_deg` offsets of a query camera (intrinsics scaled to width x height) into
 /// the route's HOG view (`thumb` false; one extra column each side for the gradients) or
