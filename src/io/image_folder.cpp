@@ -72,7 +72,9 @@ ImageFolder ImageFolder::open(const std::string& dir, const ImageFolderParams& p
       im.index = static_cast<int>(i);
       im.t_ns = fr.t_ns;
       fs::path p(fr.rgb_path);
-      im.path = (p.is_absolute() ? p : fs::path(f.dir_) / p).string();
+      // TumDataset already joined its folder: a relative path is relative to the working
+      // directory, not to dir_ (joining again doubled a relative --dataset).
+      im.path = fs::absolute(p).lexically_normal().string();
       im.T_world_cam_gt = fr.T_world_cam_gt;
       all.push_back(std::move(im));
     }

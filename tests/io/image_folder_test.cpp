@@ -80,3 +80,16 @@ TEST(ImageFolder, TumFolderThroughTumDataset) {
   EXPECT_GT(with_gt, 100);
   EXPECT_EQ(f.load(0).cols, 640);
 }
+
+TEST(ImageFolder, TumFolderByRelativePath) {
+  WF_REQUIRE_DATA("tum_fr3_sitting_static_short");
+  // Open the folder relative to its parent directory: image paths must not be doubled.
+  const std::filesystem::path abs = std::filesystem::absolute(data_path);
+  const std::filesystem::path cwd = std::filesystem::current_path();
+  std::filesystem::current_path(abs.parent_path());
+  const ImageFolder f = ImageFolder::open(abs.filename().string());
+  std::filesystem::current_path(cwd);
+  ASSERT_GT(f.size(), 0u);
+  EXPECT_EQ(f.frames()[0].path.rfind(abs.string(), 0), 0u) << f.frames()[0].path;
+  EXPECT_EQ(f.load(0).cols, 640);
+}
