@@ -47,10 +47,11 @@ GuideLocalization::GuideLocalization(const map::FloorPlan& plan, const PlanPose&
 }
 
 PlanPose GuideLocalization::update(TimeNs t_ns, const PlanPose& slam_body, bool tracked) {
-  if (!first_slam_) {
-    first_slam_ = slam_body;
+  if (!started_) {
+    started_ = true;
     t0_ = t_ns;
   }
+  if (!first_slam_) first_slam_ = slam_body;
   if (last_slam_) dist_ += (slam_body.p - last_slam_->p).norm();
   last_slam_ = slam_body;
   // A lost SLAM frame repeats the last pose: no increment, so the filter just waits.
@@ -83,6 +84,13 @@ PlanPose GuideLocalization::update(TimeNs t_ns, const PlanPose& slam_body, bool 
   }
   pose_.floor = start_.floor;
   return pose_;
+}
+
+void GuideLocalization::resetOdometry() {
+  filter_.resetOdometry();
+  if (first_slam_) start_ = pose_;  // re-anchor dead reckoning where we are now
+  first_slam_.reset();
+  last_slam_.reset();
 }
 
 bool GuideLocalization::observeDoor(const std::string& number,

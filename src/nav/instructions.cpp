@@ -94,6 +94,7 @@ nlohmann::json toJson(const GuidanceEvent& e) {
 
 std::string InstructionParams::validate() const {
   if (!(now_m > 0 && announce_m > now_m)) return "need 0 < now_m < announce_m";
+  if (door_clear_m < 0) return "door_clear_m must be >= 0";
   if (!(pass_m >= 0 && leg_merge_m >= 0)) return "pass_m and leg_merge_m must be >= 0";
   if (!(reassure_every_m > 0 && reassure_skip_first_m >= 0)) return "bad reassurance distances";
   if (!(off_route_m > back_on_route_m && replan_m >= off_route_m && back_on_route_m > 0))
@@ -151,6 +152,7 @@ void InstructionEngine::buildDecisions() {
       d.transition = w[i + 1].transition.empty() ? w[i].transition : w[i + 1].transition;
       if (d.transition.empty()) d.transition = "elevator";
       d.out_dir = i + 2 < w.size() ? dir(i + 1) : 0.0;
+      d.now_m = p_.now_m;
       decisions_.push_back(d);
       continue;
     }
@@ -162,11 +164,20 @@ void InstructionEngine::buildDecisions() {
     d.s = route_.cum_s[i];
     d.angle = angle;
     d.out_dir = dir(i);
+    // A turn right after a doorway is given once the user is through it: turning early
+    // walks into the wall beside the door (closed-loop trials showed it).
+    d.now_m = p_.now_m;
+    for (size_t j = i + 1; j-- > 0;) {
+      const double back = route_.cum_s[i] - route_.cum_s[j];
+      if (back >= p_.now_m) break;
+      if (w[j].door) d.now_m = std::max(0.3, std::min(d.now_m, back - p_.door_clear_m));
+    }
     decisions_.push_back(d);
   }
   Decision dest;
   dest.type = Decision::kDestination;
   dest.s = route_.length();
+  dest.now_m = p_.now_m;
   decisions_.push_back(dest);
 }
 
@@ -285,7 +296,8 @@ bool InstructionEngine::stale(const Candidate& c, TimeNs t) const {
     case EventKind::kHazard:
       return age > p_.hazard_stale_s;
     case EventKind::kTurnAhead:
-      return c.decision != static_cast<int>(next_) || decisions_[next_].s - s_ <= p_.now_m;
+      return c.decision != static_cast<int>(next_) ||
+             decisions_[next_].s - s_ <= decisions_[next_].now_m;
     case EventKind::kTurnNow:
     case EventKind::kFloorChange:
       return c.decision != static_cast<int>(next_);
@@ -516,7 +528,7 @@ void InstructionEngine::guideOnRoute(const PlanPose& pose, const RouteProjection
         c.event.distance_m = remaining;
         cands->push_back(std::move(c));
       }
-    } else if (remaining > p_.now_m) {
+    } else if (remaining > d.now_m) {
       d.announced = true;
       std::string text;
       if (d.type == Decision::kDestination)
@@ -534,7 +546,7 @@ void InstructionEngine::guideOnRoute(const PlanPose& pose, const RouteProjection
     }
   }
 
-  if (d.type != Decision::kDestination && remaining <= p_.now_m && !d.now_said) {
+  if (d.type != Decision::kDestination && remaining <= d.now_m && !d.now_said) {
     d.now_said = d.announced = true;
     Candidate c;
     if (d.type == Decision::kFloor) {
@@ -551,7 +563,7 @@ void InstructionEngine::guideOnRoute(const PlanPose& pose, const RouteProjection
     }
     c.event.distance_m = std::max(0.0, remaining);
     cands->push_back(std::move(c));
-  } else if (!d.announced && free && remaining <= p_.announce_m && remaining > p_.now_m) {
+  } else if (!d.announced && free && remaining <= p_.announce_m && remaining > d.now_m) {
     d.announced = true;
     std::string text = d.type == Decision::kDestination
                            ? (route_.destination_name.empty() ? std::string("Destination")

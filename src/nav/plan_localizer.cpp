@@ -92,6 +92,11 @@ void PlanLocalizer::initialize(const PlanPose& pose) {
   }
 }
 
+void PlanLocalizer::resetOdometry() {
+  last_slam_.reset();
+  if (!localized_) sightings_.clear();
+}
+
 void PlanLocalizer::update(TimeNs, const PlanPose& T_slam_body, std::optional<double> imu_dyaw) {
   const std::optional<PlanPose> prev = last_slam_;
   last_slam_ = T_slam_body;

@@ -190,6 +190,7 @@ Route RoutePlanner::buildRoute(const PlanPose& from, const std::vector<int>& pat
     w.p = nd.position;
     w.floor = nd.floor;
     w.node_id = nd.id;
+    w.door = nd.kind == map::NodeKind::Door;
     const RouteWaypoint& prev = r.waypoints.back();
     if (prev.floor != w.floor) {
       // Name the link by the edge that joins the two nodes.

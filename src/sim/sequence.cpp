@@ -310,10 +310,12 @@ std::unique_ptr<SimWorld> SimWorld::make(const map::FloorPlan& plan, const Plann
   return w;
 }
 
-const FrameBuffers& SimWorld::render(double t) {
+const FrameBuffers& SimWorld::render(double t) { return renderAt(t, path_->pose(t)); }
+
+const FrameBuffers& SimWorld::renderAt(double t, const SE3& T_world_cam) {
   people_faces_.clear();
   crowd_.faces(t, &people_faces_);
-  raster_.render({&scene_.faces(), &people_faces_}, scene_.textures(), path_->pose(t), &fb_);
+  raster_.render({&scene_.faces(), &people_faces_}, scene_.textures(), T_world_cam, &fb_);
   return fb_;
 }
 

@@ -49,6 +49,9 @@ class GuideLocalization {
   /// One SLAM pose (planarFromSlam) at t_ns; tracked = SLAM trusted it. Returns the pose
   /// for the instruction engine (see pose()).
   PlanPose update(TimeNs t_ns, const PlanPose& slam_body, bool tracked = true);
+  /// SLAM restarted in a new frame (a new map after a loss): the next update() is the first
+  /// pose of the new frame; dead reckoning continues from the current pose().
+  void resetOdometry();
   /// A door number read on a sign (body-frame position from depth when known). Returns
   /// true when it was used (the floor has that number and it is within range).
   bool observeDoor(const std::string& number, std::optional<Eigen::Vector2d> p_body = {});
@@ -73,6 +76,7 @@ class GuideLocalization {
   PositionKalman kalman_;
   std::optional<PlanPose> first_slam_;
   TimeNs t0_ = 0;
+  bool started_ = false;
   double dist_ = 0;
   std::optional<PlanPose> last_slam_;
   PlanPose pose_;

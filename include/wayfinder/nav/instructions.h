@@ -60,11 +60,12 @@ enum class Verbosity { kMinimal, kNormal, kDetailed };
 
 /// Timings and wording; defaults from GUIDANCE.md.
 struct InstructionParams {
-  double announce_m = 6.0;         ///< announce a turn this far ahead, m
-  double now_m = 2.0;              ///< "turn left now" this far before the turn, m
-  double pass_m = 1.0;             ///< a turn is passed this far beyond it along the route, m
-  double leg_merge_m = 2.0;        ///< legs shorter than announce_m + this start with the turn, m
-  double reassure_every_m = 10.0;  ///< remaining distance on long legs about this often, m
+  double announce_m = 6.0;    ///< announce a turn this far ahead, m
+  double now_m = 2.0;         ///< "turn left now" this far before the turn, m
+  double door_clear_m = 0.5;  ///< a turn just after a doorway: "now" once this far through it, m
+  double pass_m = 1.0;        ///< a turn is passed this far beyond it along the route, m
+  double leg_merge_m = 2.0;   ///< legs shorter than announce_m + this start with the turn, m
+  double reassure_every_m = 10.0;      ///< remaining distance on long legs about this often, m
   double reassure_skip_first_m = 4.0;  ///< no reassurance in the first metres of a leg, m
   double off_route_m = 5.0;            ///< declare off route this far from it, m
   double replan_m = 6.0;               ///< ask for a new route this far from it, m
@@ -133,6 +134,7 @@ class InstructionEngine {
     int to_floor = 0;
     std::string transition;
     double out_dir = 0;  ///< direction of the leg after it, rad
+    double now_m = 0;    ///< "now" this far before it, m
     bool announced = false, now_said = false;
   };
   struct Candidate {

@@ -70,6 +70,9 @@ class PlanLocalizer {
   /// with the increment since the last call. imu_dyaw_rad: IMU yaw change since the last
   /// call, fused with the odometry's.
   void update(TimeNs t_ns, const PlanPose& T_slam_body, std::optional<double> imu_dyaw_rad = {});
+  /// The odometry restarts in a new frame (SLAM re-initialized after a loss): the next
+  /// update() gives no increment. Door sightings of the preliminary stage are dropped.
+  void resetOdometry();
   /// A door number read on a sign; p_body: the sign's position in the body frame from depth
   /// (m), when known. Returns false if the plan has no such number on this floor.
   bool observeDoor(const std::string& number, std::optional<Eigen::Vector2d> p_body = {});

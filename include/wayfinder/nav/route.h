@@ -24,6 +24,7 @@ struct RouteWaypoint {
   int floor = 0;
   std::string node_id;     ///< floor-plan graph node, may be empty
   std::string transition;  ///< on a floor change: "elevator" / "stairs"
+  bool door = false;       ///< the waypoint is a doorway (a door node of the graph)
 };
 
 /// A named thing beside the route, announced when passed ("Room 305 is on your right").

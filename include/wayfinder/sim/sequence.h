@@ -108,6 +108,9 @@ class SimWorld {
                                         const SequenceParams& params);
   /// Renders the exact (noise-free) buffers at time t, s. Not thread-safe.
   const FrameBuffers& render(double t);
+  /// Renders the exact buffers at time t, s, from T_world_cam (floor frame) instead of the
+  /// path's pose: closed-loop trials, where the walker decides where the camera goes.
+  const FrameBuffers& renderAt(double t, const SE3& T_world_cam);
   /// T_world_cam at t in the floor's frame (z from the floor level).
   SE3 pose(double t) const { return path_->pose(t); }
   const Scene& scene() const { return scene_; }

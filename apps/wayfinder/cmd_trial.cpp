@@ -1,0 +1,208 @@
+// `wayfinder sim trial` / `wayfinder sim trials`: closed-loop navigation trials (sim/trial.h).
+// Registered under the `sim` subcommand made by cmd_sim.cpp (the generated command list is in
+// file-name order, so cmd_sim runs first).
+#include <unistd.h>
+
+#include <CLI/CLI.hpp>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <wayfinder/core/error.h>
+#include <wayfinder/core/progress.h>
+#include <wayfinder/map/floorplan.h>
+#include <wayfinder/sim/trial.h>
+
+namespace fs = std::filesystem;
+namespace ws = wayfinder::sim;
+
+namespace {
+
+// A bundled building name or a path to a plan file (as `sim render` finds them).
+std::string findBuilding(const std::string& name) {
+  std::vector<fs::path> cands = {name, name + ".json",
+                                 fs::path("data/buildings") / (name + ".json")};
+  char exe[4096];
+  const ssize_t n = readlink("/proc/self/exe", exe, sizeof(exe) - 1);
+  if (n > 0) {
+    exe[n] = 0;
+    const fs::path d = fs::path(exe).parent_path();
+    for (const fs::path& up : {d / "..", d / "../..", d})
+      cands.push_back(up / "data/buildings" / (name + ".json"));
+  }
+  for (const auto& c : cands)
+    if (fs::is_regular_file(c)) return c.string();
+  throw wayfinder::InputError("building '" + name +
+                              "' not found (give a plan file or one of: office, library, station, "
+                              "corridor_repetitive)");
+}
+
+struct TrialArgs {
+  std::string building = "office", from, to, localize = "slam", trace;
+  int people = 5, n = 20, sign_every = 2;
+  uint64_t seed = 1;
+  double fps = 10, max_time = 0, min_m = 8, max_m = 30, veer = 6, speed = 1.0;
+  bool json = false, ignore = false, no_events = false;
+};
+
+ws::TrialParams params(const TrialArgs& a) {
+  ws::TrialParams p;
+  p.people = a.people;
+  p.seed = a.seed;
+  p.fps = a.fps;
+  p.sign_every = a.sign_every;
+  p.max_time_s = a.max_time;
+  p.localize = a.localize;
+  p.walker.veer_deg = a.veer;
+  p.walker.speed_mps = a.speed;
+  p.walker.follow = !a.ignore;
+  return p;
+}
+
+void summaryLine(const ws::TrialResult& r) {
+  std::fprintf(stderr,
+               "trial: %s %s -> %s (%s), seed %llu, %d people: %s, %.1f s, walked %.1f m "
+               "(optimal %.1f m), %.2f m from the goal, %d instructions, %d replans, %d "
+               "near-collisions, %d obstacle contacts; localization RMSE %.3f m (max %.3f m), "
+               "%d of %d frames lost; OCR %d reads (%d wrong), %d of %d number signs passed "
+               "within 2 m read; %.1f s CPU, %.1f s wall\n",
+               r.building.c_str(), r.from.c_str(), r.to.c_str(), r.destination.c_str(),
+               static_cast<unsigned long long>(r.seed), r.people,
+               r.success ? "SUCCESS" : (r.stopped ? "FAILED (stopped too far)" : "FAILED"),
+               r.time_s, r.path_m, r.optimal_m, r.final_distance_m, r.instructions, r.replans,
+               r.near_collisions, r.obstacle_collisions, r.locRmse(), r.loc_max_m, r.lost_frames,
+               r.frames, r.ocr_reads, r.ocr_wrong, r.signs_read, r.signs_passed, r.cpu_s, r.wall_s);
+}
+
+void runOne(const TrialArgs& a) {
+  if (a.from.empty() || a.to.empty()) throw wayfinder::InputError("give --from and --to");
+  const auto plan = wayfinder::map::loadFloorPlan(findBuilding(a.building));
+  ws::TrialParams p = params(a);
+  p.from = a.from;
+  p.to = a.to;
+  const ws::TrialResult r = ws::runTrial(plan, p, [&](const ws::TrialEvent& e) {
+    if (a.no_events) return;
+    nlohmann::json j = wayfinder::nav::toJson(e.event);
+    j["t_s"] = std::round(e.t_s * 1000.0) / 1000.0;
+    std::printf("%s\n", j.dump().c_str());
+    std::fflush(stdout);
+  });
+  if (!a.trace.empty()) {
+    std::FILE* f = std::fopen(a.trace.c_str(), "w");
+    if (!f) throw wayfinder::IoError("cannot write '" + a.trace + "'");
+    std::fprintf(f, "# t_s true_x true_y true_yaw est_x est_y (plan frame, m, rad)\n");
+    for (const auto& s : r.trace)
+      std::fprintf(f, "%.3f %.3f %.3f %.4f %.3f %.3f\n", s[0], s[1], s[2], s[3], s[4], s[5]);
+    std::fclose(f);
+  }
+  nlohmann::json j = ws::toJson(r);
+  j["kind"] = "trial";
+  std::printf("%s\n", j.dump().c_str());
+  summaryLine(r);
+}
+
+void runBatch(const TrialArgs& a) {
+  const auto plan = wayfinder::map::loadFloorPlan(findBuilding(a.building));
+  const auto ends = ws::randomTrialEnds(plan, a.n, a.seed, a.min_m, a.max_m);
+  wayfinder::ProgressReporter progress("trials", a.n);
+  if (!a.json)
+    std::printf("%3s %-14s %-14s %4s %7s %7s %7s %5s %5s %5s %8s %6s %4s\n", "#", "from", "to",
+                "ok", "time_s", "path_m", "opt_m", "instr", "near", "obst", "loc_rmse", "signs",
+                "lost");
+  int ok = 0, passed = 0, read = 0, near = 0, obst = 0;
+  double sq = 0, cpu = 0, wall = 0, time = 0, ratio = 0;
+  long n_loc = 0;
+  for (int i = 0; i < a.n; ++i) {
+    ws::TrialParams p = params(a);
+    p.from = ends[i].from;
+    p.to = ends[i].to;
+    p.seed = a.seed + static_cast<uint64_t>(i);
+    const ws::TrialResult r = ws::runTrial(plan, p);
+    ok += r.success;
+    passed += r.signs_passed;
+    read += r.signs_read;
+    near += r.near_collisions;
+    obst += r.obstacle_collisions;
+    sq += r.loc_sq_sum;
+    n_loc += r.loc_n;
+    cpu += r.cpu_s;
+    wall += r.wall_s;
+    time += r.time_s;
+    ratio += r.optimal_m > 0 ? r.path_m / r.optimal_m : 1.0;
+    if (a.json) {
+      nlohmann::json j = ws::toJson(r);
+      j["trial"] = i;
+      std::printf("%s\n", j.dump().c_str());
+    } else {
+      char signs[16];
+      std::snprintf(signs, sizeof(signs), "%d/%d", r.signs_read, r.signs_passed);
+      std::printf("%3d %-14s %-14s %4s %7.1f %7.1f %7.1f %5d %5d %5d %8.3f %6s %4d\n", i,
+                  r.from.c_str(), r.to.c_str(), r.success ? "yes" : "NO", r.time_s, r.path_m,
+                  r.optimal_m, r.instructions, r.near_collisions, r.obstacle_collisions,
+                  r.locRmse(), signs, r.lost_frames);
+    }
+    std::fflush(stdout);
+    progress.update(i + 1);
+  }
+  progress.finish();
+  const double rmse = n_loc ? std::sqrt(sq / n_loc) : 0.0;
+  char ocr[32] = "n/a";
+  if (passed) std::snprintf(ocr, sizeof(ocr), "%.0f %%", 100.0 * read / passed);
+  std::fprintf(a.json ? stderr : stdout,
+               "%s, %d people, seed %llu: %d of %d trials succeeded (%.0f %%); mean time %.1f s, "
+               "path / optimal %.2f; near-collisions %d, obstacle contacts %d; localization RMSE "
+               "%.3f m over %ld frames; number signs passed within 2 m read: %d of %d (%s); "
+               "%.0f s CPU, %.0f s wall\n",
+               plan.name().c_str(), a.people, static_cast<unsigned long long>(a.seed), ok, a.n,
+               100.0 * ok / a.n, time / a.n, ratio / a.n, near, obst, rmse, n_loc, read, passed,
+               ocr, cpu, wall);
+}
+
+void common(CLI::App* c, TrialArgs* a) {
+  c->add_option("--building", a->building,
+                "office | library | station | corridor_repetitive | plan.json")
+      ->capture_default_str();
+  c->add_option("--people", a->people, "people walking on the floor")->capture_default_str();
+  c->add_option("--seed", a->seed, "seed (world, people, noise, walker)")->capture_default_str();
+  c->add_option("--fps", a->fps, "camera frames and control steps per second")
+      ->capture_default_str();
+  c->add_option("--sign-every", a->sign_every, "read door signs on every Nth frame")
+      ->capture_default_str();
+  c->add_option("--localize", a->localize,
+                "slam (rendered frames -> SLAM -> plan filter) or gt (true pose)")
+      ->capture_default_str();
+  c->add_option("--max-time", a->max_time, "give up after this, s (0: 2.5 x optimal + 30 s)");
+  c->add_option("--veer", a->veer, "walker veer, deg (1 sigma)")->capture_default_str();
+  c->add_option("--speed", a->speed, "walker mean speed, m/s")->capture_default_str();
+  c->add_flag("--ignore", a->ignore, "the walker ignores every instruction (walks straight on)");
+}
+
+}  // namespace
+
+void addCommand_trial(CLI::App& app) {
+  CLI::App* sim = nullptr;
+  try {
+    sim = app.get_subcommand("sim");
+  } catch (const CLI::OptionNotFound&) {
+  }
+  if (!sim) return;
+  auto a = std::make_shared<TrialArgs>();
+  auto* one = sim->add_subcommand(
+      "trial", "Closed-loop trial: a simulated walker follows the guidance (JSON lines)");
+  common(one, a.get());
+  one->add_option("--from", a->from, "start place (destination id, number or name)")->required();
+  one->add_option("--to", a->to, "destination (number, name or kind)")->required();
+  one->add_flag("--no-events", a->no_events, "print only the result line");
+  one->add_option("--trace", a->trace, "write the true and estimated path here (text)");
+  one->callback([a] { runOne(*a); });
+
+  auto b = std::make_shared<TrialArgs>();
+  auto* many = sim->add_subcommand("trials", "A batch of random closed-loop trials: a table");
+  common(many, b.get());
+  many->add_option("--n", b->n, "number of trials")->capture_default_str();
+  many->add_option("--min-m", b->min_m, "shortest route length, m")->capture_default_str();
+  many->add_option("--max-m", b->max_m, "longest route length, m")->capture_default_str();
+  many->add_flag("--json", b->json, "one JSON object per trial instead of the table");
+  many->callback([b] { runBatch(*b); });
+}

@@ -1,0 +1,110 @@
+#pragma once
+/// @file Closed-loop navigation trials: a simulated walker (sim/walker.h) asks for a
+/// destination; every step the building is rendered from the walker's camera (with people
+/// and sensor noise), the frame goes through the real localization loop (RGB-D SLAM ->
+/// floor-plan particle filter with door signs read by OCR -> Kalman, nav/guide_localization.h),
+/// the instruction engine speaks, and the walker follows only what it hears. The walker's
+/// true pose scores it: success (stopped within 1 m of the destination), time, path length
+/// against the optimal route, near-collisions with people, cane contacts with obstacles,
+/// localization error and the door signs read.
+
+#include <array>
+#include <cstdint>
+#include <functional>
+#include <nlohmann/json_fwd.hpp>
+#include <optional>
+#include <string>
+#include <vector>
+#include <wayfinder/map/floorplan.h>
+#include <wayfinder/nav/guide_localization.h>
+#include <wayfinder/nav/instructions.h>
+#include <wayfinder/sim/walker.h>
+
+namespace wayfinder::sim {
+
+/// One trial's set-up.
+struct TrialParams {
+  std::string from;         ///< start: a destination query ("exit", "Room 301", "301")
+  std::string to;           ///< destination query ("305", "nearest toilet")
+  int people = 5;           ///< people walking (and standing) on the floor
+  uint64_t seed = 1;        ///< building textures, people, noise and walker
+  double fps = 10.0;        ///< camera frames (and control steps) per second
+  int sign_every = 2;       ///< read door signs on every Nth frame
+  double max_time_s = 0.0;  ///< give up after this, s; 0 = 2.5 x optimal / speed + 30 s
+  /// Where the engine's pose comes from: "slam" (rendered frames through the localization
+  /// loop) or "gt" (the walker's true pose: isolates guidance from localization).
+  std::string localize = "slam";
+  int slam_restart_after = 3;     ///< SLAM lost this many frames in a row: start a new map
+  double start_yaw_sd_deg = 5.0;  ///< walker's initial facing error vs the route, deg
+  double near_collision_m = 0.5;  ///< a person this close (centre to centre) counts, m
+  double sign_pass_m = 2.0;       ///< number signs passed within this are scored for OCR, m
+  double eye_height_m = 1.6;      ///< camera height, m
+  double pitch_rad = -0.08;       ///< camera pitch, rad (negative: down)
+  bool sensor_noise = true;       ///< depth and colour noise models on
+  WalkerParams walker;
+  nav::InstructionParams instructions;
+  nav::GuideLocalizationParams localization;  ///< initialize_at_start set by the trial
+  bool init_at_start = true;  ///< the start is known (the user starts at a named place)
+  /// Empty when valid; otherwise what is wrong.
+  std::string validate() const;
+};
+
+/// A guidance event with the time it was released, s.
+struct TrialEvent {
+  double t_s = 0;
+  nav::GuidanceEvent event;
+};
+
+/// What happened.
+struct TrialResult {
+  std::string building, from, to, destination;
+  uint64_t seed = 0;
+  int people = 0;
+  bool success = false;         ///< stopped within 1 m of the destination
+  bool stopped = false;         ///< the walker stopped (acted on "You have arrived")
+  double time_s = 0;            ///< until stopped (or given up), s
+  double path_m = 0;            ///< walked, m
+  double optimal_m = 0;         ///< shortest route from the true start, m
+  double final_distance_m = 0;  ///< true distance to the destination at the end, m
+  int instructions = 0;         ///< spoken messages
+  int replans = 0;
+  int near_collisions = 0;      ///< people within near_collision_m (once per encounter)
+  int obstacle_collisions = 0;  ///< cane contacts with obstacles (once per encounter)
+  int frames = 0, lost_frames = 0;
+  int slam_restarts = 0;  ///< new SLAM maps started after losses
+  double loc_sq_sum = 0;  ///< sum of squared position errors of the engine's pose, m^2
+  int loc_n = 0;          ///< frames in loc_sq_sum
+  double loc_max_m = 0;
+  double locRmse() const;
+  std::optional<double> localized_after_s;
+  int ocr_reads = 0, ocr_wrong = 0;
+  int signs_passed = 0, signs_read = 0;  ///< number signs passed within sign_pass_m; read
+  std::vector<std::string> sign_log;     ///< "305 read at 1.2 m" per passed number sign
+  double cpu_s = 0, wall_s = 0;          ///< cost of the trial
+  std::vector<TrialEvent> events;
+  /// Per frame: t (s), true x, y, yaw (m, rad), the engine's x, y (m), plan frame.
+  std::vector<std::array<double, 6>> trace;
+};
+
+/// Runs one trial on `plan` (start and destination on the same floor). `on_event` sees each
+/// event as released (may be empty). Throws InputError on bad params or places.
+TrialResult runTrial(const map::FloorPlan& plan, const TrialParams& params,
+                     const std::function<void(const TrialEvent&)>& on_event = {});
+
+/// {"building","from","to","seed","people","success","stopped","time_s","path_m",
+/// "optimal_m","final_distance_m","instructions","replans","near_collisions",
+/// "obstacle_collisions","frames","lost_frames","loc_rmse_m","loc_max_m","localized_after_s",
+/// "ocr_reads","ocr_wrong","signs_passed","signs_read","cpu_s","wall_s"}.
+nlohmann::json toJson(const TrialResult& result);
+
+/// A start and a destination (queries for TrialParams).
+struct TrialEnds {
+  std::string from, to;
+};
+/// n random start/destination pairs among the destinations of one floor (the floor with
+/// the most), with the shortest route between min_m and max_m; deterministic in seed.
+/// Throws InputError when no pair fits.
+std::vector<TrialEnds> randomTrialEnds(const map::FloorPlan& plan, int n, uint64_t seed,
+                                       double min_m = 8.0, double max_m = 30.0);
+
+}  // namespace wayfinder::sim

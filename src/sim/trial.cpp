@@ -1,0 +1,360 @@
+#include <wayfinder/sim/trial.h>
+
+#include <time.h>
+
+#include <algorithm>
+#include <cstdio>
+#include <cstdlib>
+#include <chrono>
+#include <cmath>
+#include <nlohmann/json.hpp>
+#include <numbers>
+#include <random>
+#include <wayfinder/core/error.h>
+#include <wayfinder/nav/plan_localizer.h>
+#include <wayfinder/nav/route_planner.h>
+#include <wayfinder/sim/camera_path.h>
+#include <wayfinder/sim/sensor.h>
+#include <wayfinder/sim/sequence.h>
+#include <wayfinder/slam/slam_system.h>
+#include <wayfinder/vision/door_sign.h>
+
+namespace wayfinder::sim {
+
+namespace {
+
+constexpr double kDeg = std::numbers::pi / 180.0;
+
+double cpuSeconds() {
+  timespec ts{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+  return ts.tv_sec + 1e-9 * ts.tv_nsec;
+}
+
+// Median depth (m) of the valid pixels inside a box, 0 when none.
+double boxDepth(const cv::Mat& depth_m, const cv::Rect& box) {
+  const cv::Rect r = box & cv::Rect(0, 0, depth_m.cols, depth_m.rows);
+  std::vector<float> v;
+  for (int y = r.y; y < r.y + r.height; ++y)
+    for (int x = r.x; x < r.x + r.width; ++x)
+      if (const float d = depth_m.at<float>(y, x); d > 0 && std::isfinite(d)) v.push_back(d);
+  if (v.empty()) return 0.0;
+  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+  return v[v.size() / 2];
+}
+
+const map::Destination& findPlace(const map::FloorPlan& plan, const std::string& query) {
+  if (const map::Destination* d = plan.findDestination(query)) return *d;
+  throw InputError("trial: no place '" + query + "' in '" + plan.name() + "'");
+}
+
+bool numeric(const std::string& s) {
+  return !s.empty() && s.find_first_not_of("0123456789") == std::string::npos;
+}
+
+}  // namespace
+
+std::string TrialParams::validate() const {
+  if (from.empty() || to.empty()) return "give a start and a destination";
+  if (people < 0 || people > 250) return "people must be in [0, 250]";
+  if (!(fps >= 2 && fps <= 60)) return "fps must be in [2, 60]";
+  if (sign_every < 1) return "sign_every must be >= 1";
+  if (max_time_s < 0) return "max_time_s must be >= 0";
+  if (localize != "slam" && localize != "gt") return "localize must be slam or gt";
+  if (slam_restart_after < 1) return "slam_restart_after must be >= 1";
+  if (start_yaw_sd_deg < 0) return "start_yaw_sd_deg must be >= 0";
+  if (!(near_collision_m > 0) || !(sign_pass_m > 0)) return "distances must be > 0";
+  if (!(eye_height_m > 0.3 && eye_height_m < 2.5)) return "eye_height_m must be in (0.3, 2.5)";
+  if (auto e = walker.validate(); !e.empty()) return "walker: " + e;
+  if (auto e = instructions.validate(); !e.empty()) return "instructions: " + e;
+  if (auto e = localization.validate(); !e.empty()) return "localization: " + e;
+  return {};
+}
+
+double TrialResult::locRmse() const { return loc_n ? std::sqrt(loc_sq_sum / loc_n) : 0.0; }
+
+TrialResult runTrial(const map::FloorPlan& plan, const TrialParams& params,
+                     const std::function<void(const TrialEvent&)>& on_event) {
+  if (auto e = params.validate(); !e.empty()) throw InputError("trial: " + e);
+  const double cpu0 = cpuSeconds();
+  const auto wall0 = std::chrono::steady_clock::now();
+  const map::Destination& from = findPlace(plan, params.from);
+  nav::RoutePlanner planner(plan);
+  nav::PlanPose start;
+  start.p = from.position;
+  start.floor = from.floor;
+  nav::Route route = planner.plan(start, params.to);
+  if (route.waypoints.size() < 2) throw InputError("trial: the route has no length");
+  for (const auto& w : route.waypoints)
+    if (w.floor != start.floor)
+      throw InputError("trial: '" + params.from + "' to '" + params.to +
+                       "' changes floor; trials run on one floor");
+  {
+    const Eigen::Vector2d d = route.waypoints[1].p - route.waypoints[0].p;
+    start.yaw = std::atan2(d.y(), d.x());  // the system assumes the user faces the route
+  }
+  const bool debug = std::getenv("WF_TRIAL_DEBUG") != nullptr;
+  if (debug)
+    for (const auto& w : route.waypoints)
+      std::fprintf(stderr, "waypoint %s (%.2f, %.2f)%s\n", w.node_id.c_str(), w.p.x(), w.p.y(),
+                   w.door ? " door" : "");
+  const Eigen::Vector2d goal = route.waypoints.back().p;
+  const int floor = start.floor;
+
+  TrialResult res;
+  res.building = plan.name();
+  res.from = params.from;
+  res.to = params.to;
+  res.destination = route.destination_name;
+  res.seed = params.seed;
+  res.people = params.people;
+  res.optimal_m = route.length();
+  const double max_t = params.max_time_s > 0
+                           ? params.max_time_s
+                           : 2.5 * route.length() / params.walker.speed_mps + 30.0;
+
+  // The world: the crowd is laid out around the optimal route (crossing walkers cross it).
+  std::vector<map::Vec2> pts;
+  for (const auto& w : route.waypoints)
+    if (pts.empty() || (w.p - pts.back()).norm() > 1e-3) pts.push_back(w.p);
+  if (pts.size() < 2) pts.push_back(pts.back() + map::Vec2(0.5, 0));
+  PlannedPath pp;
+  pp.path = makeWalkPath(pts, 0.0, WalkParams{}, params.seed);
+  pp.floor = floor;
+  pp.description = "trial " + params.from + " -> " + params.to;
+  SequenceParams sp;
+  sp.fps = params.fps;
+  sp.duration_s = max_t;
+  sp.people = params.people;
+  sp.seed = params.seed;
+  sp.depth_noise.enabled = params.sensor_noise;
+  sp.image_noise.enabled = params.sensor_noise;
+  sp.imu = false;
+  auto world = SimWorld::make(plan, pp, sp);
+  const SensorModel sensor(sp.camera, sp.depth_noise, sp.image_noise, params.seed);
+  const PinholeCamera& cam = sp.camera;
+
+  // The walker, facing along the route give or take.
+  std::mt19937_64 rng(params.seed * 0xD1B54A32D192ED03ULL + 3);
+  std::normal_distribution<double> N(0, 1);
+  nav::PlanPose true_start = start;
+  true_start.yaw += params.start_yaw_sd_deg * kDeg * N(rng);
+  InstructionFollower walker(plan, floor, true_start, params.walker, params.seed + 17);
+
+  const bool use_slam = params.localize == "slam";
+  std::unique_ptr<slam::SlamSystem> slam;
+  slam::SlamParams slp;
+  slp.threaded = false;  // deterministic
+  int lost_in_row = 0;
+  std::unique_ptr<vision::DoorSignReader> reader;
+  nav::GuideLocalizationParams gp = params.localization;
+  gp.initialize_at_start = params.init_at_start;
+  nav::GuideLocalization loc(plan, start, gp);
+  if (use_slam) {
+    slam = std::make_unique<slam::SlamSystem>(slp, cam);
+    reader = std::make_unique<vision::DoorSignReader>();
+  }
+  nav::InstructionEngine engine(route, params.instructions);
+
+  struct SignTruth {
+    std::string text;
+    Eigen::Vector2d p, facing;
+    double min_dist = 1e9;
+    bool read = false;
+  };
+  std::vector<SignTruth> signs;
+  for (const auto& d : plan.floors()[floor].doors)
+    if (numeric(d.sign_text) && d.sign_side != map::SignSide::None)
+      signs.push_back({d.sign_text, nav::signPosition(d, gp.filter.sign_beside_door_m),
+                       Eigen::Vector2d(std::cos(d.facing_rad), std::sin(d.facing_rad))});
+
+  const auto& people = world->crowd().people();
+  std::vector<char> near(people.size(), 0);
+  std::optional<nav::PlanPose> last_slam;
+  const double dt = 1.0 / params.fps;
+  double t = 0;
+  for (int k = 0;; ++k) {
+    t = k * dt;
+    if (k > 0) walker.step(t, dt);
+    const nav::PlanPose truth = walker.pose();
+    const TimeNs t_ns = secondsToNs(t);
+    if (use_slam) {
+      const double z = params.eye_height_m + plan.floorOffsetAt(floor, truth.p) +
+                       0.02 * std::sin(2 * std::numbers::pi * 1.8 * t) * walker.walking();
+      const SE3 T_world_cam(lookRotation(truth.yaw, params.pitch_rad, 0.0),
+                            Eigen::Vector3d(truth.p.x(), truth.p.y(), z));
+      const FrameBuffers& fb = world->renderAt(t, T_world_cam);
+      slam::FrameInput in;
+      in.t_ns = t_ns;
+      in.rgb = sensor.colorImage(fb, k, t, Eigen::Vector2d(cam.fx * walker.yawRate(), 0.0));
+      sensor.depthImage(fb, k).convertTo(in.depth_m, CV_32F, 1.0 / sp.depth_noise.depth_scale);
+      slam::FrameResult r = slam->process(in);
+      lost_in_row = r.tracked ? 0 : lost_in_row + 1;
+      if (lost_in_row >= params.slam_restart_after) {
+        // Lost in unmapped space: start a new map from this frame and carry the plan pose
+        // over (the SLAM frame changes, so the odometry restarts).
+        slam->finish();
+        slam = std::make_unique<slam::SlamSystem>(slp, cam);
+        r = slam->process(in);
+        loc.resetOdometry();
+        last_slam.reset();
+        ++res.slam_restarts;
+        lost_in_row = 0;
+      }
+      if (r.tracked || !last_slam) last_slam = nav::planarFromSlam(r.T_cam_world.inverse());
+      res.lost_frames += !r.tracked;
+      if (debug && !r.tracked)
+        std::fprintf(stderr, "lost frame %d t %.2f: %d features %d matches %d inliers, yaw %.3f\n",
+                     k, t, r.features, r.matches, r.inliers, truth.yaw);
+      loc.update(t_ns, *last_slam, r.tracked);
+      if (k % params.sign_every == 0) {
+        for (const auto& rd : reader->read(in.rgb)) {
+          if (rd.text.empty()) continue;
+          std::optional<Eigen::Vector2d> body;
+          const double zc = boxDepth(in.depth_m, rd.box);
+          if (zc > 0) {
+            const Eigen::Vector2d c(rd.box.x + rd.box.width / 2.0, rd.box.y + rd.box.height / 2.0);
+            body = nav::bodyFromCamera(cam.unproject(c, zc));
+          }
+          loc.observeDoor(rd.text, body);
+          ++res.ocr_reads;
+          bool correct = false;
+          for (auto& sg : signs)
+            if (sg.text == rd.text && (sg.p - truth.p).norm() < 4.0) correct = sg.read = true;
+          res.ocr_wrong += !correct;
+        }
+      }
+    }
+    for (auto& sg : signs) {
+      const Eigen::Vector2d d = truth.p - sg.p;
+      if (d.dot(sg.facing) > 0) sg.min_dist = std::min(sg.min_dist, d.norm());
+    }
+    nav::PlanPose est = truth;
+    double sigma = 0;
+    if (use_slam) {
+      est = loc.pose();
+      sigma = loc.sigma();
+      const double err = (est.p - truth.p).norm();
+      res.loc_sq_sum += err * err;
+      ++res.loc_n;
+      res.loc_max_m = std::max(res.loc_max_m, err);
+    }
+    est.floor = floor;
+    res.trace.push_back({t, truth.p.x(), truth.p.y(), truth.yaw, est.p.x(), est.p.y()});
+    for (const auto& e : engine.update(est, t_ns, sigma)) {
+      TrialEvent te{t, e};
+      res.instructions += !e.text.empty();
+      walker.hear(e, t);
+      if (on_event) on_event(te);
+      res.events.push_back(std::move(te));
+    }
+    if (engine.replanRequested()) {
+      try {
+        engine.setRoute(planner.plan(est, params.to));
+        ++res.replans;
+      } catch (const InputError&) {
+        // No route from the estimate (e.g. inside a wall): try again next step.
+      }
+    }
+    for (size_t i = 0; i < people.size(); ++i) {
+      const double d = (world->crowd().state(i, t).position - truth.p).norm();
+      if (d < params.near_collision_m && !near[i]) {
+        near[i] = 1;
+        ++res.near_collisions;
+      } else if (d > 2 * params.near_collision_m) {
+        near[i] = 0;
+      }
+    }
+    res.frames = k + 1;
+    if (walker.stopped() || t >= max_t) break;
+  }
+  if (slam) slam->finish();
+  const nav::PlanPose truth = walker.pose();
+  res.stopped = walker.stopped();
+  res.time_s = t;
+  res.path_m = walker.pathLength();
+  res.final_distance_m = (truth.p - goal).norm();
+  res.success = res.stopped && res.final_distance_m <= 1.0;
+  res.obstacle_collisions = walker.obstacleContacts();
+  res.localized_after_s = loc.localizedAfterS();
+  for (const auto& sg : signs) {
+    if (sg.min_dist > params.sign_pass_m) continue;
+    ++res.signs_passed;
+    res.signs_read += sg.read;
+    char item[64];
+    std::snprintf(item, sizeof(item), "%s %s at %.1f m", sg.text.c_str(),
+                  sg.read ? "read" : "missed", sg.min_dist);
+    res.sign_log.push_back(item);
+  }
+  res.cpu_s = cpuSeconds() - cpu0;
+  res.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
+  return res;
+}
+
+nlohmann::json toJson(const TrialResult& r) {
+  auto r3 = [](double v) { return std::round(v * 1000.0) / 1000.0; };
+  nlohmann::json j{{"building", r.building},
+                   {"from", r.from},
+                   {"to", r.to},
+                   {"seed", r.seed},
+                   {"people", r.people},
+                   {"success", r.success},
+                   {"stopped", r.stopped},
+                   {"time_s", r3(r.time_s)},
+                   {"path_m", r3(r.path_m)},
+                   {"optimal_m", r3(r.optimal_m)},
+                   {"final_distance_m", r3(r.final_distance_m)},
+                   {"instructions", r.instructions},
+                   {"replans", r.replans},
+                   {"near_collisions", r.near_collisions},
+                   {"obstacle_collisions", r.obstacle_collisions},
+                   {"frames", r.frames},
+                   {"lost_frames", r.lost_frames},
+                   {"slam_restarts", r.slam_restarts},
+                   {"loc_rmse_m", r3(r.locRmse())},
+                   {"loc_max_m", r3(r.loc_max_m)},
+                   {"localized_after_s", nullptr},
+                   {"ocr_reads", r.ocr_reads},
+                   {"ocr_wrong", r.ocr_wrong},
+                   {"signs_passed", r.signs_passed},
+                   {"signs_read", r.signs_read},
+                   {"signs", r.sign_log},
+                   {"cpu_s", r3(r.cpu_s)},
+                   {"wall_s", r3(r.wall_s)}};
+  if (r.localized_after_s) j["localized_after_s"] = r3(*r.localized_after_s);
+  return j;
+}
+
+std::vector<TrialEnds> randomTrialEnds(const map::FloorPlan& plan, int n, uint64_t seed,
+                                       double min_m, double max_m) {
+  if (n < 1) throw InputError("trials: n must be >= 1");
+  if (plan.floors().empty()) throw InputError("trials: the plan has no floors");
+  std::vector<int> per_floor(plan.floors().size(), 0);
+  for (const auto& d : plan.destinations())
+    if (d.floor >= 0) ++per_floor[d.floor];
+  const int floor =
+      static_cast<int>(std::max_element(per_floor.begin(), per_floor.end()) - per_floor.begin());
+  nav::RoutePlanner planner(plan);
+  std::vector<TrialEnds> pairs;
+  for (const auto& a : plan.destinations()) {
+    if (a.floor != floor) continue;
+    nav::PlanPose p;
+    p.p = a.position;
+    p.floor = floor;
+    for (const auto& b : plan.destinations()) {
+      if (b.floor != floor || &a == &b || (a.position - b.position).norm() < 1.0) continue;
+      const double c = planner.cost(p, b);
+      if (c >= min_m && c <= max_m) pairs.push_back({a.id, b.id});
+    }
+  }
+  if (pairs.empty())
+    throw InputError("trials: no two places on one floor of '" + plan.name() +
+                     "' are within the route length range");
+  std::mt19937_64 rng(seed * 0x94D049BB133111EBULL + 11);
+  std::vector<TrialEnds> out;
+  for (int i = 0; i < n; ++i)
+    out.push_back(pairs[std::uniform_int_distribution<size_t>(0, pairs.size() - 1)(rng)]);
+  return out;
+}
+
+}  // namespace wayfinder::sim
