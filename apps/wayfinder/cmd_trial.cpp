@@ -12,6 +12,7 @@
 #include <wayfinder/core/error.h>
 #include <wayfinder/core/progress.h>
 #include <wayfinder/map/floorplan.h>
+#include <wayfinder/map/map_file.h>
 #include <wayfinder/sim/trial.h>
 
 namespace fs = std::filesystem;
@@ -39,7 +40,7 @@ std::string findBuilding(const std::string& name) {
 }
 
 struct TrialArgs {
-  std::string building = "office", from, to, localize = "slam", trace;
+  std::string building = "office", from, to, localize = "slam", trace, map;
   int people = 5, n = 20, sign_every = 2;
   uint64_t seed = 1;
   double fps = 10, max_time = 0, min_m = 8, max_m = 30, veer = 6, speed = 1.0;
@@ -60,6 +61,16 @@ ws::TrialParams params(const TrialArgs& a) {
   return p;
 }
 
+// The floor plan: from the map file when given (the one guidance would use), else the
+// bundled building's. The building is rendered from the same plan.
+wayfinder::map::FloorPlan loadPlan(const TrialArgs& a) {
+  if (a.map.empty()) return wayfinder::map::loadFloorPlan(findBuilding(a.building));
+  const auto data = wayfinder::map::loadMap(a.map);
+  if (data.floorplan_json.empty())
+    throw wayfinder::InputError(a.map + ": holds no floor plan (build it with --floorplan)");
+  return wayfinder::map::FloorPlan::fromJson(data.floorplan_json, a.map);
+}
+
 void summaryLine(const ws::TrialResult& r) {
   std::fprintf(stderr,
                "trial: %s %s -> %s (%s), seed %llu, %d people: %s, %.1f s, walked %.1f m "
@@ -77,7 +88,7 @@ void summaryLine(const ws::TrialResult& r) {
 
 void runOne(const TrialArgs& a) {
   if (a.from.empty() || a.to.empty()) throw wayfinder::InputError("give --from and --to");
-  const auto plan = wayfinder::map::loadFloorPlan(findBuilding(a.building));
+  const auto plan = loadPlan(a);
   ws::TrialParams p = params(a);
   p.from = a.from;
   p.to = a.to;
@@ -103,7 +114,7 @@ void runOne(const TrialArgs& a) {
 }
 
 void runBatch(const TrialArgs& a) {
-  const auto plan = wayfinder::map::loadFloorPlan(findBuilding(a.building));
+  const auto plan = loadPlan(a);
   const auto ends = ws::randomTrialEnds(plan, a.n, a.seed, a.min_m, a.max_m);
   wayfinder::ProgressReporter progress("trials", a.n);
   if (!a.json)
@@ -163,6 +174,8 @@ void common(CLI::App* c, TrialArgs* a) {
   c->add_option("--building", a->building,
                 "office | library | station | corridor_repetitive | plan.json")
       ->capture_default_str();
+  c->add_option("--map", a->map,
+                "map file (.wfmap) whose floor plan is used (instead of --building)");
   c->add_option("--people", a->people, "people walking on the floor")->capture_default_str();
   c->add_option("--seed", a->seed, "seed (world, people, noise, walker)")->capture_default_str();
   c->add_option("--fps", a->fps, "camera frames and control steps per second")
