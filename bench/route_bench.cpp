@@ -95,6 +95,20 @@ void run(benchmark::State& state, bool improved, bool wide, bool camera = false)
   state.counters["places"] = n;
 }
 
+// The fixed part of a wide-camera query: resampled views and their HOG at 17 offsets.
+void BM_DescribeOnly_640x480_hfov120(benchmark::State& state) {
+  const wp::Route route = makeCameraRoute(10);
+  wp::RouteLocalizer loc(route, wp::RouteLocalizerParams{});
+  wayfinder::PinholeCamera cam;
+  cam.fx = cam.fy = 320.0 / std::tan(60.0 * M_PI / 180.0);
+  cam.cx = 320.0;
+  cam.cy = 240.0;
+  loc.setQueryCamera(cam);
+  const cv::Mat q = texture(640, 480, 100);
+  loc.process(q);
+  for (auto _ : state) benchmark::DoNotOptimize(loc.describe(q));
+}
+
 void BM_Improved_64x32(benchmark::State& s) { run(s, true, false); }
 void BM_PlainSeqSlam_64x32(benchmark::State& s) { run(s, false, false); }
 void BM_Improved_320x240_scan(benchmark::State& s) { run(s, true, true); }
@@ -110,6 +124,7 @@ BENCHMARK(BM_PlainSeqSlam_64x32)->ROUTE_SIZES;
 BENCHMARK(BM_Improved_320x240_scan)->ROUTE_SIZES;
 BENCHMARK(BM_PlainSeqSlam_320x240)->ROUTE_SIZES;
 BENCHMARK(BM_Improved_640x480_hfov120)->ROUTE_SIZES;
+BENCHMARK(BM_DescribeOnly_640x480_hfov120)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_PlainSeqSlam_640x480_hfov120)->ROUTE_SIZES;
 
 BENCHMARK_MAIN();
