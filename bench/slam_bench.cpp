@@ -4,6 +4,8 @@
 
 #include <filesystem>
 #include <opencv2/core.hpp>
+#include <opencv2/features2d.hpp>
+#include <opencv2/imgproc.hpp>
 #include <wayfinder/core/so3.h>
 #include <wayfinder/io/tum_dataset.h>
 #include <wayfinder/slam/pose_optimizer.h>
@@ -32,6 +34,30 @@ void BM_OrbExtract(benchmark::State& state) {
   state.counters["features"] = static_cast<double>(n);
 }
 BENCHMARK(BM_OrbExtract)->Arg(500)->Arg(1000)->Unit(benchmark::kMillisecond);
+
+// Reference for BM_OrbExtract: cv::ORB detecting 2.5x candidates (Harris, 8 levels, FAST 12)
+// and describing the 1000 strongest, the two calls the extractor used before it built its
+// own pyramid (cv::ORB builds the pyramid in each call).
+void BM_CvOrbDetectCompute(benchmark::State& state) {
+  const std::string dir = dataDir() + "/tum_fr3_sitting_static_short";
+  if (!std::filesystem::exists(dir)) {
+    state.SkipWithError("TUM clip not found");
+    return;
+  }
+  const auto ds = wayfinder::io::TumDataset::open(dir);
+  cv::Mat gray;
+  cv::cvtColor(ds.loadRgb(0), gray, cv::COLOR_BGR2GRAY);
+  auto orb = cv::ORB::create(2500, 1.2f, 8, 19, 0, 2, cv::ORB::HARRIS_SCORE, 31, 12);
+  for (auto _ : state) {
+    std::vector<cv::KeyPoint> kps;
+    cv::Mat desc;
+    orb->detect(gray, kps);
+    cv::KeyPointsFilter::retainBest(kps, 1000);
+    orb->compute(gray, kps, desc);
+    benchmark::DoNotOptimize(desc.data);
+  }
+}
+BENCHMARK(BM_CvOrbDetectCompute)->Unit(benchmark::kMillisecond);
 
 void BM_PoseOptimize(benchmark::State& state) {
   using namespace wayfinder;

@@ -11,6 +11,11 @@
 
 namespace wayfinder::vision {
 
+namespace {
+constexpr int kEdge = 19;       // level-image border left free (descriptor patch + blur), px
+constexpr int kHalfPatch = 15;  // radius of the orientation patch, px
+}  // namespace
+
 std::string OrbExtractorParams::validate() const {
   std::ostringstream os;
   if (num_features < 10) os << "num_features must be >= 10 (got " << num_features << "); ";
@@ -18,6 +23,9 @@ std::string OrbExtractorParams::validate() const {
     os << "scale_factor must be in (1, 2) (got " << scale_factor << "); ";
   if (num_levels < 1 || num_levels > 16) os << "num_levels must be in [1, 16]; ";
   if (fast_threshold < 1 || fast_threshold > 100) os << "fast_threshold must be in [1, 100]; ";
+  if (fast_min_threshold < 1 || fast_min_threshold > fast_threshold)
+    os << "fast_min_threshold must be in [1, fast_threshold]; ";
+  if (fast_cell_px < 8) os << "fast_cell_px must be >= 8; ";
   if (grid_cols < 1 || grid_rows < 1) os << "grid_cols and grid_rows must be >= 1; ";
   if (!(oversample >= 1.0)) os << "oversample must be >= 1; ";
   if (!(min_depth_m >= 0.0 && max_depth_m > min_depth_m))
@@ -33,6 +41,150 @@ OrbExtractor::OrbExtractor(const OrbExtractorParams& params) : params_(params) {
                          19, 0, 2, cv::ORB::HARRIS_SCORE, 31, params_.fast_threshold);
   level_scale_.resize(params_.num_levels);
   for (int l = 0; l < params_.num_levels; ++l) level_scale_[l] = std::pow(params_.scale_factor, l);
+  // Half-widths of the circular orientation patch per row.
+  umax_.resize(kHalfPatch + 1);
+  for (int v = 0; v <= kHalfPatch; ++v)
+    umax_[v] = static_cast<int>(std::lround(std::sqrt(kHalfPatch * kHalfPatch - v * v)));
+}
+
+namespace {
+
+// Harris corner response over a 7x7 window of 3x3 Sobel derivatives (grey levels^4).
+float harrisResponse(const cv::Mat& img, int x, int y) {
+  double a = 0, b = 0, c = 0;
+  for (int v = -3; v <= 3; ++v) {
+    const uint8_t* up = img.ptr<uint8_t>(y + v - 1) + x;
+    const uint8_t* row = img.ptr<uint8_t>(y + v) + x;
+    const uint8_t* down = img.ptr<uint8_t>(y + v + 1) + x;
+    for (int u = -3; u <= 3; ++u) {
+      const int ix =
+          2 * (row[u + 1] - row[u - 1]) + (up[u + 1] - up[u - 1]) + (down[u + 1] - down[u - 1]);
+      const int iy = 2 * (down[u] - up[u]) + (down[u - 1] - up[u - 1]) + (down[u + 1] - up[u + 1]);
+      a += ix * ix;
+      b += iy * iy;
+      c += ix * iy;
+    }
+  }
+  return static_cast<float>(a * b - c * c - 0.04 * (a + b) * (a + b));
+}
+}  // namespace
+
+double OrbExtractor::icAngle(const cv::Mat& img, int x, int y) const {
+  // Intensity centroid over the circular patch of radius kHalfPatch.
+  const uint8_t* centre = img.ptr<uint8_t>(y) + x;
+  const int step = static_cast<int>(img.step1());
+  int m01 = 0, m10 = 0;
+  for (int u = -kHalfPatch; u <= kHalfPatch; ++u) m10 += u * centre[u];
+  for (int v = 1; v <= kHalfPatch; ++v) {
+    int v_sum = 0;
+    const int d = umax_[v];
+    for (int u = -d; u <= d; ++u) {
+      const int plus = centre[u + v * step], minus = centre[u - v * step];
+      v_sum += plus - minus;
+      m10 += u * (plus + minus);
+    }
+    m01 += v * v_sum;
+  }
+  return cv::fastAtan2(static_cast<float>(m01), static_cast<float>(m10));
+}
+
+std::vector<cv::KeyPoint> OrbExtractor::detectCandidates(const cv::Mat& gray,
+                                                         const cv::Mat& mask) const {
+  const int levels = params_.num_levels;
+  pyramid_.resize(levels);
+  pyramid_[0] = gray;
+  for (int l = 1; l < levels; ++l) {
+    const cv::Size sz(cvRound(gray.cols / level_scale_[l]), cvRound(gray.rows / level_scale_[l]));
+    if (sz.width <= 2 * kEdge || sz.height <= 2 * kEdge) {
+      pyramid_[l] = cv::Mat();
+      continue;
+    }
+    cv::resize(pyramid_[l - 1], pyramid_[l], sz, 0, 0, cv::INTER_LINEAR);
+  }
+  // Candidate budget per level in proportion to its area, as cv::ORB distributes it.
+  const double total = std::ceil(params_.num_features * params_.oversample);
+  const double factor = 1.0 / params_.scale_factor;
+  double per_level = total * (1 - factor) / (1 - std::pow(factor, levels));
+  const bool use_mask = !mask.empty();
+  if (use_mask)
+    WF_ASSERT(mask.type() == CV_8UC1 && mask.size() == gray.size(),
+              "mask must be CV_8UC1 of the image size");
+  std::vector<cv::KeyPoint> out, level_kps;
+  for (int l = 0; l < levels; ++l, per_level *= factor) {
+    const cv::Mat& img = pyramid_[l];
+    if (img.empty()) break;
+    const int budget = static_cast<int>(std::lround(per_level));
+    if (budget <= 0) continue;
+    const cv::Rect inner(kEdge - 3, kEdge - 3, img.cols - 2 * (kEdge - 3),
+                         img.rows - 2 * (kEdge - 3));
+    level_kps.clear();
+    cv::FAST(img(inner), level_kps, params_.fast_threshold, true);
+    if (params_.fast_min_threshold < params_.fast_threshold) {
+      // Cells without a corner at the main threshold are searched again at the low one, so
+      // weak texture still gets features without paying the low threshold everywhere.
+      const int cell = params_.fast_cell_px;
+      const int gc = (inner.width + cell - 1) / cell, gr = (inner.height + cell - 1) / cell;
+      std::vector<uint8_t> occupied(static_cast<size_t>(gc) * gr, 0);
+      for (const auto& kp : level_kps)
+        occupied[std::min(gr - 1, static_cast<int>(kp.pt.y) / cell) * gc +
+                 std::min(gc - 1, static_cast<int>(kp.pt.x) / cell)] = 1;
+      std::vector<cv::KeyPoint> cell_kps;
+      for (int r = 0; r < gr; ++r) {
+        for (int c = 0; c < gc; ++c) {
+          if (occupied[r * gc + c]) continue;
+          // FAST needs 3 px around a corner: search the cell grown by 3 px, keep its inside.
+          const cv::Rect own(c * cell, r * cell, std::min(cell, inner.width - c * cell),
+                             std::min(cell, inner.height - r * cell));
+          const cv::Rect grown =
+              (own + cv::Size(6, 6) - cv::Point(3, 3)) & cv::Rect(0, 0, inner.width, inner.height);
+          if (grown.width < 7 || grown.height < 7) continue;
+          cell_kps.clear();
+          cv::FAST(img(inner)(grown), cell_kps, params_.fast_min_threshold, true);
+          for (auto& kp : cell_kps) {
+            kp.pt.x += grown.x;
+            kp.pt.y += grown.y;
+            if (own.contains(cv::Point(static_cast<int>(kp.pt.x), static_cast<int>(kp.pt.y))))
+              level_kps.push_back(kp);
+          }
+        }
+      }
+    }
+    const double s = level_scale_[l];
+    std::erase_if(level_kps, [&](cv::KeyPoint& kp) {
+      kp.pt.x += inner.x;
+      kp.pt.y += inner.y;
+      const bool border = kp.pt.x < kEdge || kp.pt.y < kEdge || kp.pt.x >= img.cols - kEdge ||
+                          kp.pt.y >= img.rows - kEdge;
+      if (border) return true;
+      if (!use_mask) return false;
+      const int x0 = std::min(static_cast<int>(kp.pt.x * s), mask.cols - 1);
+      const int y0 = std::min(static_cast<int>(kp.pt.y * s), mask.rows - 1);
+      return mask.at<uint8_t>(y0, x0) == 0;
+    });
+    // Strongest by FAST score first, then ranked by Harris response (fewer edge responses).
+    const auto by_response = [](const cv::KeyPoint& a, const cv::KeyPoint& b) {
+      return a.response > b.response;
+    };
+    if (static_cast<int>(level_kps.size()) > 2 * budget) {
+      std::nth_element(level_kps.begin(), level_kps.begin() + 2 * budget, level_kps.end(),
+                       by_response);
+      level_kps.resize(2 * budget);
+    }
+    for (auto& kp : level_kps)
+      kp.response = harrisResponse(img, static_cast<int>(kp.pt.x), static_cast<int>(kp.pt.y));
+    if (static_cast<int>(level_kps.size()) > budget) {
+      std::nth_element(level_kps.begin(), level_kps.begin() + budget, level_kps.end(), by_response);
+      level_kps.resize(budget);
+    }
+    for (auto& kp : level_kps) {
+      kp.pt.x = static_cast<float>(kp.pt.x * s);
+      kp.pt.y = static_cast<float>(kp.pt.y * s);
+      kp.octave = l;
+      kp.size = static_cast<float>(31 * s);
+      out.push_back(kp);
+    }
+  }
+  return out;
 }
 
 Features OrbExtractor::extract(const cv::Mat& image, const cv::Mat& depth_m,
@@ -45,8 +197,7 @@ Features OrbExtractor::extract(const cv::Mat& image, const cv::Mat& depth_m,
   else
     gray = image;
 
-  std::vector<cv::KeyPoint> candidates;
-  orb_->detect(gray, candidates, mask);
+  std::vector<cv::KeyPoint> candidates = detectCandidates(gray, mask);
   if (candidates.empty()) return out;
 
   // Spread: each grid cell first gets an equal quota of its strongest candidates, then the
@@ -79,6 +230,13 @@ Features OrbExtractor::extract(const cv::Mat& image, const cv::Mat& depth_m,
     if (!taken[idx]) kept.push_back(candidates[idx]);
   }
   if (static_cast<int>(kept.size()) > params_.num_features) kept.resize(params_.num_features);
+  // Orientation by intensity centroid on the (unblurred) level image, as ORB defines it.
+  for (auto& kp : kept) {
+    const double s = level_scale_[kp.octave];
+    kp.angle =
+        static_cast<float>(icAngle(pyramid_[kp.octave], static_cast<int>(std::lround(kp.pt.x / s)),
+                                   static_cast<int>(std::lround(kp.pt.y / s))));
+  }
 
   orb_->compute(gray, kept, out.descriptors);
   out.keypoints = std::move(kept);

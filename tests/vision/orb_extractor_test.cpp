@@ -73,6 +73,40 @@ TEST(OrbExtractor, UndistortsCoordinates) {
   EXPECT_GT(moved, 5.0);
 }
 
+TEST(OrbExtractor, WeakTextureIsFoundAtTheLowThreshold) {
+  // Contrast 10 grey levels: below the main FAST threshold (20), above the low one (7).
+  cv::Mat img(480, 640, CV_8UC1, cv::Scalar(120));
+  cv::RNG rng(4);
+  for (int i = 0; i < 1500; ++i) {
+    const cv::Point c(rng.uniform(0, 640), rng.uniform(0, 480));
+    cv::circle(img, c, rng.uniform(2, 12), cv::Scalar(rng.uniform(0, 2) ? 130 : 110), -1);
+  }
+  vision::OrbExtractorParams only_main;
+  only_main.fast_min_threshold = only_main.fast_threshold;
+  EXPECT_LT(vision::OrbExtractor(only_main).extract(img, cv::Mat(), PinholeCamera{}).size(), 50u);
+  const auto f = vision::OrbExtractor().extract(img, cv::Mat(), PinholeCamera{});
+  EXPECT_GT(f.size(), 500u);
+}
+
+TEST(OrbExtractor, OrientationMakesDescriptorsRotationInvariant) {
+  // The same scene rotated by 90 degrees: matches must map through the rotation.
+  const cv::Mat a = texturedImage(7)(cv::Rect(80, 0, 480, 480)).clone();
+  cv::Mat b;
+  cv::rotate(a, b, cv::ROTATE_90_CLOCKWISE);
+  vision::OrbExtractor ex;
+  const auto fa = ex.extract(a, cv::Mat(), PinholeCamera{});
+  const auto fb = ex.extract(b, cv::Mat(), PinholeCamera{});
+  const auto matches = vision::matchBruteForce(fa.descriptors, {}, fb.descriptors, {});
+  ASSERT_GT(matches.size(), 200u);
+  int good = 0;
+  for (const auto& m : matches) {
+    // Clockwise rotation: (x, y) -> (479 - y, x).
+    const Eigen::Vector2d expect(479.0 - fa.undist[m.a].y(), fa.undist[m.a].x());
+    good += (fb.undist[m.b] - expect).norm() < 3.0;
+  }
+  EXPECT_GT(good, 0.85 * matches.size());
+}
+
 TEST(OrbExtractor, BlackImageGivesNoFeatures) {
   vision::OrbExtractor ex;
   const auto f = ex.extract(cv::Mat(480, 640, CV_8UC1, cv::Scalar(0)), cv::Mat(), PinholeCamera{});

@@ -13,16 +13,18 @@ namespace wayfinder::vision {
 
 /// Parameters of OrbExtractor.
 struct OrbExtractorParams {
-  int num_features = 1000;    ///< features kept per frame (target)
-  double scale_factor = 1.2;  ///< pyramid scale between levels (> 1)
-  int num_levels = 8;         ///< pyramid levels
-  int fast_threshold = 12;    ///< FAST intensity threshold, grey levels
-  int grid_cols = 16;         ///< grid columns used to spread features
-  int grid_rows = 12;         ///< grid rows used to spread features
-  double oversample = 2.5;    ///< candidates detected per kept feature (>= 1)
-  double min_depth_m = 0.1;   ///< depth readings below this are no depth, m
-  double max_depth_m = 8.0;   ///< depth readings above this are no depth, m
-  double baseline_fx = 40.0;  ///< virtual stereo baseline times fx, for u_right, m*px
+  int num_features = 1000;     ///< features kept per frame (target)
+  double scale_factor = 1.2;   ///< pyramid scale between levels (> 1)
+  int num_levels = 8;          ///< pyramid levels
+  int fast_threshold = 20;     ///< FAST intensity threshold, grey levels
+  int fast_min_threshold = 7;  ///< threshold in cells where fast_threshold finds nothing
+  int fast_cell_px = 32;       ///< size of those cells in level pixels
+  int grid_cols = 16;          ///< grid columns used to spread features
+  int grid_rows = 12;          ///< grid rows used to spread features
+  double oversample = 2.5;     ///< candidates detected per kept feature (>= 1)
+  double min_depth_m = 0.1;    ///< depth readings below this are no depth, m
+  double max_depth_m = 8.0;    ///< depth readings above this are no depth, m
+  double baseline_fx = 40.0;   ///< virtual stereo baseline times fx, for u_right, m*px
   /// Empty when valid; otherwise what is wrong.
   std::string validate() const;
 };
@@ -58,9 +60,17 @@ class OrbExtractor {
   double levelSigma2(int level) const { return level_scale_.at(level) * level_scale_.at(level); }
 
  private:
+  /// FAST corners of every pyramid level (level-0 coordinates, octave set), the strongest by
+  /// Harris response per level in proportion to its area; builds pyramid_.
+  std::vector<cv::KeyPoint> detectCandidates(const cv::Mat& gray, const cv::Mat& mask) const;
+  /// Orientation (degrees) of the patch around level pixel (x, y) by intensity centroid.
+  double icAngle(const cv::Mat& img, int x, int y) const;
+
   OrbExtractorParams params_;
-  cv::Ptr<cv::ORB> orb_;
+  cv::Ptr<cv::ORB> orb_;  ///< descriptors only (rotated BRIEF on the blurred pyramid)
   std::vector<double> level_scale_;
+  std::vector<int> umax_;                 ///< half-width of the orientation patch per row
+  mutable std::vector<cv::Mat> pyramid_;  ///< scratch: level images of the last extract()
 };
 
 /// Hamming distance between two 32-byte ORB descriptors.
