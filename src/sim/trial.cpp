@@ -83,7 +83,11 @@ TrialResult runTrial(const map::FloorPlan& plan, const TrialParams& params,
   nav::PlanPose start;
   start.p = from.position;
   start.floor = from.floor;
-  nav::Route route = planner.plan(start, params.to);
+  // A place id (as randomTrialEnds gives) is planned to directly; else the planner resolves
+  // the query ("305", "nearest toilet").
+  const map::Destination* to_place = plan.findDestination(params.to);
+  nav::Route route = to_place && to_place->floor == start.floor ? planner.planTo(start, *to_place)
+                                                                : planner.plan(start, params.to);
   if (route.waypoints.size() < 2) throw InputError("trial: the route has no length");
   for (const auto& w : route.waypoints)
     if (w.floor != start.floor)
@@ -250,7 +254,8 @@ TrialResult runTrial(const map::FloorPlan& plan, const TrialParams& params,
     }
     if (engine.replanRequested()) {
       try {
-        engine.setRoute(planner.plan(est, params.to));
+        engine.setRoute(to_place && to_place->floor == floor ? planner.planTo(est, *to_place)
+                                                             : planner.plan(est, params.to));
         ++res.replans;
       } catch (const InputError&) {
         // No route from the estimate (e.g. inside a wall): try again next step.
