@@ -6,8 +6,10 @@
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
+#include <iterator>
 #include <memory>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <opencv2/imgcodecs.hpp>
 #include <string>
 #include <vector>
@@ -35,6 +37,7 @@ struct ObstacleOptions {
   bool eval = false;
   std::string hazards;  // default <dataset>/hazards.txt
   int every = 1;
+  std::string poses;  // TUM trajectory of the camera (walking direction), optional
 };
 
 double median(std::vector<double> v) {
@@ -65,10 +68,10 @@ void printEvaluation(const nav::HazardEvaluation& ev, double median_ms) {
     ok += s.required && s.pass;
   }
   std::printf(
-      "targets met %d of %d; warnings %d (person %d, matching no hazard %d = %.2f per "
-      "minute over %.1f s); median %.2f ms per frame\n",
-      ok, req, ev.warnings, ev.person_warnings, ev.false_warnings, ev.falsePerMinute(),
-      ev.duration_s, median_ms);
+      "targets met %d of %d; warnings %d (person %d, wall on the way ahead %d, matching no "
+      "hazard %d = %.2f per minute over %.1f s); median %.2f ms per frame\n",
+      ok, req, ev.warnings, ev.person_warnings, ev.wall_ahead_warnings, ev.false_warnings,
+      ev.falsePerMinute(), ev.duration_s, median_ms);
 }
 
 void run(const ObstacleOptions& o) {
@@ -91,6 +94,22 @@ void run(const ObstacleOptions& o) {
     std::filesystem::create_directories(o.debug_dir, ec);
     if (ec) throw IoError(o.debug_dir + ": cannot create (" + ec.message() + ")");
   }
+  io::Trajectory poses;
+  if (!o.poses.empty()) {
+    poses = io::readTumTrajectory(o.poses);
+    if (poses.empty()) throw InputError(o.poses + ": no poses");
+    std::sort(poses.begin(), poses.end(),
+              [](const auto& a, const auto& b) { return a.t_ns < b.t_ns; });
+  }
+  // The pose nearest in time (within 50 ms), if any.
+  auto poseAt = [&](TimeNs t) -> std::optional<SE3> {
+    if (poses.empty()) return std::nullopt;
+    auto it = std::lower_bound(poses.begin(), poses.end(), t,
+                               [](const auto& p, TimeNs v) { return p.t_ns < v; });
+    if (it == poses.end() || (it != poses.begin() && t - std::prev(it)->t_ns < it->t_ns - t)) --it;
+    if (std::abs(it->t_ns - t) > 50'000'000) return std::nullopt;
+    return it->T_world_body;
+  };
   nav::ObstaclePipeline pipe;
   std::unique_ptr<vision::PersonDetector> detector;
   if (o.people) detector = vision::makePersonDetector("hog");
@@ -111,8 +130,8 @@ void run(const ObstacleOptions& o) {
           std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
     }
     const auto t0 = std::chrono::steady_clock::now();
-    const nav::ObstacleFrame f =
-        pipe.process(fr.t_ns, depth, ds.camera(), people, o.goal_bearing_deg);
+    const nav::ObstacleFrame f = pipe.process(fr.t_ns, depth, ds.camera(), people,
+                                              o.goal_bearing_deg, std::nullopt, poseAt(fr.t_ns));
     total_ms.push_back(
         std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
     floor_ms.push_back(f.floor_ms);
@@ -185,6 +204,9 @@ void addCommand_obstacles(CLI::App& app) {
                 "(a `wayfinder sim render` folder): per hazard, first warning and lead time");
   cmd->add_option("--hazards", opts->hazards,
                   "hazard ground truth (default <dataset>/hazards.txt)");
+  cmd->add_option("--poses", opts->poses,
+                  "camera trajectory (TUM format: SLAM output, or groundtruth.txt of a render): "
+                  "warn along the walking direction instead of the camera's heading");
   cmd->add_option("--every", opts->every, "process every Nth frame (3 = 10 Hz on a 30 Hz render)")
       ->check(CLI::Range(1, 100));
   cmd->callback([opts] { run(*opts); });

@@ -56,7 +56,7 @@ struct RenderArgs {
   std::string camera_kind = "walk";
   int people = -1, sitting = -1, threads = 2, png_level = 1;
   uint64_t seed = 1, scene_seed = 0;
-  double duration = 0, fps = 30, eye_height = 0;
+  double duration = 0, fps = 30, eye_height = 0, pitch_deg = 0;
   bool no_depth_noise = false, no_image_noise = false, no_blur = false, no_exposure = false;
   bool no_imu = false, no_noise = false;
   double zigzag = 0, zigzag_period = 8, head_turn_deg = -1, hfov = 0, exposure_gain = 0;
@@ -104,6 +104,11 @@ void runRender(const RenderArgs& a) {
     if (v.size() != 2) throw wayfinder::InputError("--speed-range wants min,max in m/s");
     preset.speed_min_mps = std::stod(v[0]);
     preset.speed_max_mps = std::stod(v[1]);
+  }
+  if (a.pitch_deg != 0) {
+    if (!(a.pitch_deg > -80 && a.pitch_deg < 80))
+      throw wayfinder::InputError("--pitch must be in (-80, 80) degrees");
+    preset.pitch_rad = a.pitch_deg * M_PI / 180;
   }
   if (a.out.empty()) throw wayfinder::InputError("give --out DIR");
   const wm::FloorPlan plan = wm::loadFloorPlan(findBuilding(preset.building));
@@ -226,6 +231,8 @@ void addCommand_sim(CLI::App& app) {
                      "horizontal field of view, degrees (sets fx = fy, centred principal point)");
   render->add_option("--exposure-gain", a->exposure_gain,
                      "fixed per-run exposure gain (e.g. 0.6 darker; 0: random +-20 %)");
+  render->add_option("--pitch", a->pitch_deg,
+                     "camera pitch for walks, deg, negative = down (chest camera: -25)");
   render->add_option("--intrinsics", a->intrinsics,
                      "freiburg1 | freiburg2 | freiburg3 (pinhole part)");
   render->add_option("--camera-yaml", a->camera_yaml, "intrinsics YAML (distortion must be zero)");

@@ -17,6 +17,8 @@ std::string HazardEvalParams::validate() const {
   if (!(path_band_m > 0) || !(match_radius_m > 0)) return "path_band_m, match_radius_m must be > 0";
   if (!(body_ahead_m >= 0) || !(min_lead_s >= 0) || !(min_step_distance_m >= 0))
     return "body_ahead_m, min_lead_s, min_step_distance_m must be >= 0";
+  if (!(wall_match_m > 0 && wall_path_half_width_m > 0 && walk_direction_s > 0))
+    return "wall_match_m, wall_path_half_width_m, walk_direction_s must be > 0";
   return {};
 }
 
@@ -34,9 +36,11 @@ std::vector<HazardTruth> readHazardTruth(const std::string& path) {
     const std::string where = path + ":" + std::to_string(ln) + ": ";
     if (!ss || n < 1 || n > 10000)
       throw InputError(where + "expected 'id kind height_m n x y ...'");
-    if (h.kind != "obstacle" && h.kind != "step")
-      throw InputError(where + "kind '" + h.kind + "' (obstacle or step)");
-    if (h.kind == "step" && n != 2) throw InputError(where + "a step edge has 2 points");
+    if (h.kind != "obstacle" && h.kind != "step" && h.kind != "wall")
+      throw InputError(where + "kind '" + h.kind + "' (obstacle, step or wall)");
+    if ((h.kind == "step" || h.kind == "wall") && n != 2)
+      throw InputError(where + (h.kind == "step" ? "a step edge" : "a wall segment") +
+                       " has 2 points");
     for (int i = 0; i < n; ++i) {
       Eigen::Vector2d p;
       ss >> p.x() >> p.y();
@@ -53,7 +57,7 @@ double hazardDistance(const HazardTruth& h, const Eigen::Vector2d& p) {
   double d = std::numeric_limits<double>::infinity();
   const size_t n = h.points.size();
   if (n == 1) return (p - h.points[0]).norm();
-  const size_t segs = h.kind == "step" ? n - 1 : n;
+  const size_t segs = h.kind == "obstacle" ? n : n - 1;
   for (size_t i = 0; i < segs; ++i)
     d = std::min(d, map::pointSegmentDistance(p, h.points[i], h.points[(i + 1) % n]));
   return d;
@@ -72,7 +76,7 @@ size_t nearestSample(const std::vector<WalkerSample>& w, double t) {
 
 bool compatible(const HazardTruth& h, HazardKind k) {
   if (h.kind == "step") return k == HazardKind::kStepDown || k == HazardKind::kStepUp;
-  return k == HazardKind::kObstacle;
+  return h.kind == "obstacle" && k == HazardKind::kObstacle;
 }
 
 }  // namespace
@@ -85,7 +89,12 @@ HazardEvaluation evaluateHazardWarnings(const std::vector<HazardTruth>& truth,
   if (walker.empty()) throw InputError("hazard eval: no walker poses");
   HazardEvaluation ev;
   ev.duration_s = walker.back().t_s - walker.front().t_s;
+  std::vector<const HazardTruth*> walls;
   for (const auto& h : truth) {
+    if (h.kind == "wall") {
+      walls.push_back(&h);
+      continue;
+    }
     HazardScore s;
     s.hazard = h;
     s.path_distance_m = std::numeric_limits<double>::infinity();
@@ -121,7 +130,19 @@ HazardEvaluation evaluateHazardWarnings(const std::vector<HazardTruth>& truth,
       if (d <= best_d) best_d = d, best = static_cast<int>(i);
     }
     if (best < 0) {
-      ++ev.false_warnings;
+      // At a wall that is on the walker's true way ahead (direction of travel over the
+      // next walk_direction_s)?
+      const WalkerSample& w2 = walker[nearestSample(walker, wr.t_s + P.walk_direction_s)];
+      const Eigen::Vector2d dir = w2.position - w.position;
+      bool wall_ahead = false;
+      if (wr.kind == HazardKind::kObstacle && dir.norm() > 0.05) {
+        const Eigen::Vector2d u = dir.normalized(), rel = at - w.position;
+        const bool on_path = rel.dot(u) > 0 && std::abs(u.x() * rel.y() - u.y() * rel.x()) <=
+                                                   P.wall_path_half_width_m;
+        for (const HazardTruth* h : walls)
+          if (on_path && hazardDistance(*h, at) <= P.wall_match_m) wall_ahead = true;
+      }
+      ++(wall_ahead ? ev.wall_ahead_warnings : ev.false_warnings);
       continue;
     }
     HazardScore& s = ev.hazards[best];

@@ -63,6 +63,10 @@ std::string HazardWarningParams::validate() const {
   if (!(repeat_s >= 0 && repeat_closer_m > 0 && min_gap_s >= 0)) return "bad repeat/gap times";
   if (!(urgent > 0 && urgent <= 1)) return "urgent must be in (0, 1]";
   if (max_per_frame < 1) return "max_per_frame must be >= 1";
+  if (!(wall_min_length_m >= 0 && wall_max_angle_deg >= 0 && wall_max_angle_deg < 90 &&
+        wall_max_residual_m > 0 && wall_clearance_m >= 0))
+    return "need wall_min_length_m >= 0, 0 <= wall_max_angle_deg < 90, wall_max_residual_m > 0, "
+           "wall_clearance_m >= 0";
   return {};
 }
 
@@ -77,9 +81,101 @@ double radialSpeed(const Hazard& h) {
   const Eigen::Vector2d dir(std::sin(br), std::cos(br));
   return h.velocity.dot(dir);
 }
+
+// A floor-frame vector in the walking frame (x right of, y along the walking direction).
+Eigen::Vector2d toWalkFrame(const Eigen::Vector2d& q, double walk_bearing_deg) {
+  if (walk_bearing_deg == 0.0) return q;
+  const double b = walk_bearing_deg * M_PI / 180.0, c = std::cos(b), s = std::sin(b);
+  return {c * q.x() - s * q.y(), s * q.x() + c * q.y()};
+}
+
+// The best straight run of points (most inliers within tol of a line through two of them),
+// refined by least squares on its inliers. Deterministic: pairs are taken at fixed spacings.
+struct LineRun {
+  Eigen::Vector2d centre = Eigen::Vector2d::Zero(), dir = Eigen::Vector2d::UnitY();  // unit, y >= 0
+  std::vector<size_t> inliers;
+  double length = 0;
+};
+LineRun bestLine(const std::vector<Eigen::Vector2d>& pts, const std::vector<bool>& skip,
+                 double tol) {
+  LineRun best;
+  std::vector<size_t> idx;
+  for (size_t i = 0; i < pts.size(); ++i)
+    if (!skip[i]) idx.push_back(i);
+  const size_t n = idx.size();
+  if (n < 4) return best;
+  auto inliersOf = [&](const Eigen::Vector2d& c, const Eigen::Vector2d& d) {
+    const Eigen::Vector2d nrm(-d.y(), d.x());
+    std::vector<size_t> in;
+    for (size_t k : idx)
+      if (std::abs(nrm.dot(pts[k] - c)) <= tol) in.push_back(k);
+    return in;
+  };
+  const size_t step = std::max<size_t>(1, n / 12);
+  for (size_t a = 0; a < n; a += step)
+    for (size_t gap : {n / 4, n / 2, size_t{3}})
+      if (gap > 0 && a + gap < n) {
+        const Eigen::Vector2d p = pts[idx[a]], q = pts[idx[a + gap]];
+        if ((q - p).norm() < 0.3) continue;
+        auto in = inliersOf(p, (q - p).normalized());
+        if (in.size() > best.inliers.size()) best.inliers = std::move(in);
+      }
+  if (best.inliers.size() < 4) return LineRun{};
+  // Least squares (principal axis) on the inliers, then the inliers of that line.
+  for (int pass = 0; pass < 2; ++pass) {
+    Eigen::Vector2d c = Eigen::Vector2d::Zero();
+    for (size_t k : best.inliers) c += pts[k];
+    c /= static_cast<double>(best.inliers.size());
+    Eigen::Matrix2d cov = Eigen::Matrix2d::Zero();
+    for (size_t k : best.inliers) cov += (pts[k] - c) * (pts[k] - c).transpose();
+    const double a = cov(0, 0), b = cov(0, 1), d = cov(1, 1);
+    const double ang = 0.5 * std::atan2(2 * b, a - d);  // principal axis angle from x
+    Eigen::Vector2d dir(std::cos(ang), std::sin(ang));
+    if (dir.y() < 0) dir = -dir;
+    best.centre = c;
+    best.dir = dir;
+    if (pass == 0) {
+      auto in = inliersOf(c, dir);
+      if (in.size() >= 4) best.inliers = std::move(in);
+    }
+  }
+  double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+  for (size_t k : best.inliers) {
+    const double s = best.dir.dot(pts[k] - best.centre);
+    lo = std::min(lo, s), hi = std::max(hi, s);
+  }
+  best.length = hi - lo;
+  return best;
+}
 }  // namespace
 
-double HazardWarner::urgency(const Hazard& h) const {
+std::vector<Eigen::Vector2d> HazardWarner::pointsOffWalls(const Hazard& h,
+                                                          double walk_bearing_deg) const {
+  const HazardWarningParams& p = params_;
+  if (h.kind != HazardKind::kObstacle || p.wall_min_length_m <= 0 || h.points.size() < 4)
+    return h.points;
+  std::vector<Eigen::Vector2d> walk;  // the points in the walking frame
+  for (const auto& q : h.points) walk.push_back(toWalkFrame(q, walk_bearing_deg));
+  std::vector<bool> examined(h.points.size(), false), removed(h.points.size(), false);
+  const double cos_max = std::cos(p.wall_max_angle_deg * M_PI / 180.0);
+  // Up to three straight runs (a corridor's two walls and the end wall can be one component).
+  for (int line = 0; line < 3; ++line) {
+    const LineRun run = bestLine(walk, examined, p.wall_max_residual_m);
+    if (run.inliers.empty()) break;
+    for (size_t k : run.inliers) examined[k] = true;
+    // Long, along the walking direction (the forward axis) and clear of the body: walked past.
+    const double clearance = std::abs(run.centre.x() * run.dir.y() - run.centre.y() * run.dir.x());
+    if (run.length < p.wall_min_length_m || run.dir.y() < cos_max || clearance < p.wall_clearance_m)
+      continue;
+    for (size_t k : run.inliers) removed[k] = true;
+  }
+  std::vector<Eigen::Vector2d> out;
+  for (size_t i = 0; i < h.points.size(); ++i)
+    if (!removed[i]) out.push_back(h.points[i]);
+  return out;
+}
+
+double HazardWarner::urgency(const Hazard& h, double walk_bearing_deg) const {
   const HazardWarningParams& p = params_;
   const bool person = h.kind == HazardKind::kPerson;
   const double reach = person ? p.person_warn_distance_m : p.warn_distance_m;
@@ -89,24 +185,32 @@ double HazardWarner::urgency(const Hazard& h) const {
   auto consider = [&](const Eigen::Vector2d& q) {
     if (std::abs(q.x()) < p.corridor_half_width_m && q.y() > -0.2) d_path = std::min(d_path, q.y());
   };
-  std::vector<Eigen::Vector2d> pts = h.points;
+  std::vector<Eigen::Vector2d> pts = pointsOffWalls(h, walk_bearing_deg);
+  double distance = h.distance_m;
+  if (pts.empty() && !h.points.empty()) return -1.0;  // all of it a wall alongside the path
+  if (pts.size() < h.points.size()) {  // part of it is a wall alongside: judge the rest
+    distance = std::numeric_limits<double>::infinity();
+    for (const auto& q : pts) distance = std::min(distance, q.norm());
+  }
   if (pts.empty()) {
     const double br = h.bearing_deg * M_PI / 180.0;
     pts.emplace_back(h.distance_m * std::sin(br), h.distance_m * std::cos(br));
   }
-  for (const auto& q : pts) {
+  const Eigen::Vector2d v_walk = toWalkFrame(h.velocity, walk_bearing_deg);
+  for (const auto& q_floor : pts) {
+    const Eigen::Vector2d q = toWalkFrame(q_floor, walk_bearing_deg);
     consider(q);
     if (person)
-      for (double dt : {1.0, 2.0}) consider(q + dt * h.velocity);
+      for (double dt : {1.0, 2.0}) consider(q + dt * v_walk);
   }
   const double closing = person ? std::max(0.0, -radialSpeed(h)) : 0.0;
-  const bool approaching = person && closing >= p.approach_speed_mps && h.distance_m <= reach &&
+  const bool approaching = person && closing >= p.approach_speed_mps && distance <= reach &&
                            std::abs(h.bearing_deg) < 75.0;
   double d;
   if (d_path <= reach)
-    d = std::max(0.0, std::min(d_path, h.distance_m + 0.3));
-  else if (h.distance_m <= p.near_distance_m || approaching)
-    d = h.distance_m;
+    d = std::max(0.0, std::min(d_path, distance + 0.3));
+  else if (distance <= p.near_distance_m || approaching)
+    d = distance;
   else
     return -1.0;
   const double ttc = d / (p.walking_speed_mps + closing);
@@ -116,19 +220,30 @@ double HazardWarner::urgency(const Hazard& h) const {
   return std::clamp(u, 0.05, 1.0);
 }
 
-HazardWarning HazardWarner::describe(TimeNs t_ns, const Hazard& h) const {
+HazardWarning HazardWarner::describe(TimeNs t_ns, const Hazard& h, double walk_bearing_deg) const {
   HazardWarning w;
   w.kind = h.kind;
   w.bearing_deg = h.bearing_deg;
   w.distance_m = h.distance_m;
-  w.clock = clockPosition(h.bearing_deg);
+  if (h.kind == HazardKind::kObstacle && h.points.size() >= 4) {
+    // Part of it a wall alongside the path: say where the rest (a corner, a door frame) is.
+    const std::vector<Eigen::Vector2d> rest = pointsOffWalls(h, walk_bearing_deg);
+    if (!rest.empty() && rest.size() < h.points.size()) {
+      const auto it = std::min_element(rest.begin(), rest.end(), [](const auto& a, const auto& b) {
+        return a.squaredNorm() < b.squaredNorm();
+      });
+      w.distance_m = it->norm();
+      w.bearing_deg = std::atan2(it->x(), it->y()) * 180.0 / M_PI;
+    }
+  }
+  w.clock = clockPosition(w.bearing_deg);
   w.t_ns = t_ns;
   w.track_id = h.track_id;
-  w.urgency = std::max(0.0, urgency(h));
-  const std::string dist = distancePhrase(h.distance_m);
+  w.urgency = std::max(0.0, urgency(h, walk_bearing_deg));
+  const std::string dist = distancePhrase(w.distance_m);
   switch (h.kind) {
     case HazardKind::kObstacle:
-      w.text = "Obstacle " + directionPhrase(h.bearing_deg) + ", " + dist;
+      w.text = "Obstacle " + directionPhrase(w.bearing_deg) + ", " + dist;
       break;
     case HazardKind::kPerson: {
       w.approaching = -radialSpeed(h) >= params_.approach_speed_mps;
@@ -151,7 +266,8 @@ HazardWarning HazardWarner::describe(TimeNs t_ns, const Hazard& h) const {
   return w;
 }
 
-std::vector<HazardWarning> HazardWarner::update(TimeNs t_ns, const std::vector<Hazard>& hazards) {
+std::vector<HazardWarning> HazardWarner::update(TimeNs t_ns, const std::vector<Hazard>& hazards,
+                                                double walk_bearing_deg) {
   const HazardWarningParams& p = params_;
   for (auto& m : memory_) m.matched = false;
   struct Current {
@@ -161,7 +277,7 @@ std::vector<HazardWarning> HazardWarner::update(TimeNs t_ns, const std::vector<H
   };
   std::vector<Current> current;
   for (const Hazard& h : hazards) {
-    const double u = urgency(h);
+    const double u = urgency(h, walk_bearing_deg);
     if (u < 0) continue;
     size_t best = memory_.size();
     double best_cost = std::numeric_limits<double>::infinity();
@@ -182,6 +298,13 @@ std::vector<HazardWarning> HazardWarner::update(TimeNs t_ns, const std::vector<H
     m.bearing_deg = h.bearing_deg;
     m.distance_m = h.distance_m;
     m.track_id = h.track_id;
+    // Much farther than when it was said: another hazard took this one's place (the sofa
+    // passed, the pillar behind it), or the user walked away; either way, new to the user.
+    constexpr double kFartherIsNew = 0.5;  // m; a static hazard only comes closer
+    if (h.distance_m > m.last_said_distance_m + kFartherIsNew) {
+      m.last_said_ns = std::numeric_limits<TimeNs>::min();
+      m.last_said_distance_m = std::numeric_limits<double>::infinity();
+    }
     current.push_back({&h, u, best});
   }
   for (auto& m : memory_) {
@@ -199,15 +322,23 @@ std::vector<HazardWarning> HazardWarner::update(TimeNs t_ns, const std::vector<H
     const bool again = !first && t_ns - m.last_said_ns >= repeat_ns && c.u >= p.urgent;
     if (first || closer || again) candidates.push_back(c);
   }
-  std::stable_sort(candidates.begin(), candidates.end(),
-                   [](const Current& a, const Current& b) { return a.u > b.u; });
+  // Most urgent first, but a hazard not yet said goes before a reminder of one already said
+  // (the box behind the table the user already knows of), unless the reminder is urgent.
+  auto rank = [&](const Current& c) {
+    const bool said = memory_[c.m].last_said_ns != never;
+    return (!said || c.u >= p.urgent) ? 1 : 0;
+  };
+  std::stable_sort(candidates.begin(), candidates.end(), [&](const Current& a, const Current& b) {
+    const int ra = rank(a), rb = rank(b);
+    return ra != rb ? ra > rb : a.u > b.u;
+  });
   std::vector<HazardWarning> out;
   const bool gap_ok = last_warning_ns_ == never ||
                       t_ns - last_warning_ns_ >= static_cast<TimeNs>(p.min_gap_s * 1e9);
   for (const auto& c : candidates) {
     if (static_cast<int>(out.size()) >= p.max_per_frame) break;
     if (!gap_ok && c.u < p.urgent) continue;
-    out.push_back(describe(t_ns, *c.h));
+    out.push_back(describe(t_ns, *c.h, walk_bearing_deg));
     memory_[c.m].last_said_ns = t_ns;
     memory_[c.m].last_said_distance_m = c.h->distance_m;
     last_warning_ns_ = t_ns;

@@ -14,6 +14,8 @@ std::string ObstacleParams::validate() const {
   if (auto e = people.validate(); !e.empty()) return "people: " + e;
   if (auto e = warnings.validate(); !e.empty()) return "warnings: " + e;
   if (auto e = planner.validate(); !e.empty()) return "planner: " + e;
+  if (!(walk_window_s > 0 && walk_min_travel_m > 0))
+    return "walk_window_s and walk_min_travel_m must be > 0";
   return {};
 }
 
@@ -39,7 +41,8 @@ ObstacleFrame ObstaclePipeline::process(TimeNs t_ns, const cv::Mat& depth_m,
                                         const PinholeCamera& camera,
                                         const std::vector<vision::PersonDetection>& people,
                                         double goal_bearing_deg,
-                                        const std::optional<Eigen::Vector3d>& up_prior) {
+                                        const std::optional<Eigen::Vector3d>& up_prior,
+                                        const std::optional<SE3>& T_world_cam) {
   using Clock = std::chrono::steady_clock;
   ObstacleFrame out;
   out.t_ns = t_ns;
@@ -67,10 +70,26 @@ ObstacleFrame ObstaclePipeline::process(TimeNs t_ns, const cv::Mat& depth_m,
   out.map_ms = msSince(t0);
 
   t0 = Clock::now();
+  if (T_world_cam) {
+    // Walking direction: the displacement over the last walk_window_s, in the floor frame.
+    const Eigen::Vector3d p_now = T_world_cam->translation();
+    positions_.emplace_back(t_ns, p_now);
+    const TimeNs window = static_cast<TimeNs>(params_.walk_window_s * 1e9);
+    while (positions_.size() > 2 && t_ns - positions_[1].first >= window) positions_.pop_front();
+    if (out.floor.valid && t_ns - positions_.front().first <= 2 * window) {
+      const Eigen::Vector3d d_cam =
+          T_world_cam->rotationMatrix().transpose() * (p_now - positions_.front().second);
+      const double x = out.floor.right().dot(d_cam), y = out.floor.forward().dot(d_cam);
+      if (std::hypot(x, y) >= params_.walk_min_travel_m && y > 0) {
+        out.walk_bearing_deg = std::atan2(x, y) * 180.0 / M_PI;
+        out.walk_known = true;
+      }
+    }
+  }
   people_.update(t_ns, observations);
   out.people = people_.tracks();
   for (auto& h : people_.hazards()) out.hazards.push_back(std::move(h));
-  out.warnings = warner_.update(t_ns, out.hazards);
+  out.warnings = warner_.update(t_ns, out.hazards, out.walk_bearing_deg);
   out.warn_ms = msSince(t0);
 
   if (params_.plan) {
@@ -143,6 +162,9 @@ cv::Mat drawObstacleFrame(const PolarHeightMap& map, const ObstacleFrame& frame,
     cv::putText(img, buf, px(q) + cv::Point(8, -6), cv::FONT_HERSHEY_SIMPLEX, 0.45,
                 cv::Scalar(255, 255, 255), 1);
   }
+  if (frame.walk_known)  // the walking direction (from the camera poses)
+    cv::arrowedLine(img, px({0, 0}), px(polar(frame.walk_bearing_deg, 2.0)), cv::Scalar(0, 200, 0),
+                    2);
   cv::circle(img, px({0, 0}), 8, cv::Scalar(0, 255, 0), -1);
   char head[160];
   std::snprintf(head, sizeof head, "t=%.2fs floor %s h=%.2fm pitch %.0fdeg  cue %s",

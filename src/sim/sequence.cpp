@@ -208,7 +208,8 @@ void writeHazardTruth(const map::FloorPlan& plan, int floor, const std::string& 
   const map::Floor& fl = plan.floors().at(floor);
   f << "# hazards ground truth, floor '" << fl.id
     << "' (plan frame, m): id kind height_m n x1 y1 .. xn yn\n"
-    << "# obstacle: footprint, height above its floor; step: the edge, level change\n";
+    << "# obstacle: footprint, height above its floor; step: the edge, level change; "
+       "wall: a wall segment\n";
   for (const auto& o : fl.obstacles) {
     f << o.id << " obstacle " << o.height_m << ' ' << o.footprint.size();
     for (const auto& p : o.footprint) f << ' ' << p.x() << ' ' << p.y();
@@ -235,6 +236,12 @@ void writeHazardTruth(const map::FloorPlan& plan, int floor, const std::string& 
         << ' ' << q.y() << '\n';
     }
   }
+  // Walls (not hazards to be warned of, but what a warning may truly be about: the end wall
+  // of a corridor walked towards).
+  int w = 0;
+  for (const auto& seg : plan.wallSegments(floor))
+    f << "wall_" << w++ << " wall 0 2 " << seg.a.x() << ' ' << seg.a.y() << ' ' << seg.b.x() << ' '
+      << seg.b.y() << '\n';
   if (!f) throw IoError("cannot write '" + path + "'");
 }
 

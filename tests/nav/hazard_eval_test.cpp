@@ -66,6 +66,23 @@ TEST(HazardEval, LeadTimeStepDistanceAndFalseWarnings) {
   EXPECT_NEAR(ev.falsePerMinute(), 3.0, 1e-9);  // one in 20 s
 }
 
+TEST(HazardEval, WarningAtTheWallAheadIsNotFalseButAtTheSideWallIs) {
+  const std::vector<wn::HazardTruth> truth = {
+      {"wall_0", "wall", 0, {Vector2d(20, -2), Vector2d(20, 2)}},   // the end wall, across
+      {"wall_1", "wall", 0, {Vector2d(0, 1.1), Vector2d(20, 1.1)}}  // alongside, 1.1 m left
+  };
+  const std::vector<wn::SaidWarning> said = {
+      {17.0, wn::HazardKind::kObstacle, 3.0, 0.0},   // the end wall, 3 m ahead: wall ahead
+      {5.0, wn::HazardKind::kObstacle, 1.5, -47.0},  // the side wall to the left: false
+      {8.0, wn::HazardKind::kStepDown, 3.0, 0.0},    // no step there: false
+      {9.0, wn::HazardKind::kObstacle, 11.0, 0.0},   // the end wall from 11 m: on the way too
+  };
+  const wn::HazardEvaluation ev = wn::evaluateHazardWarnings(truth, straightWalk(), said);
+  EXPECT_TRUE(ev.hazards.empty());  // walls are not hazards to be scored
+  EXPECT_EQ(ev.wall_ahead_warnings, 2);
+  EXPECT_EQ(ev.false_warnings, 2);
+}
+
 TEST(HazardEval, UnwarnedObstacleFailsAndReaderRejectsBadLines) {
   const std::vector<wn::HazardTruth> truth = {box("pillar", 6, -0.2, 6.4, 0.2, 2.8)};
   const wn::HazardEvaluation ev = wn::evaluateHazardWarnings(truth, straightWalk(), {});

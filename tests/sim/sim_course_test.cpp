@@ -56,7 +56,7 @@ TEST(SimCourse, HazardTruthListsObstaclesAndTheStepEdge) {
   ws::writeHazardTruth(plan, 0, file);
   std::ifstream in(file);
   std::string line;
-  int obstacles = 0, steps = 0;
+  int obstacles = 0, steps = 0, walls = 0;
   while (std::getline(in, line)) {
     if (line.empty() || line[0] == '#') continue;
     std::istringstream ss(line);
@@ -73,6 +73,9 @@ TEST(SimCourse, HazardTruthListsObstaclesAndTheStepEdge) {
       if (id == "box") {
         EXPECT_NEAR(h, 0.18, 1e-9);
       }
+    } else if (kind == "wall") {
+      ++walls;
+      ASSERT_EQ(n, 2);
     } else {
       ASSERT_EQ(kind, "step");
       ++steps;
@@ -85,5 +88,6 @@ TEST(SimCourse, HazardTruthListsObstaclesAndTheStepEdge) {
   }
   EXPECT_EQ(obstacles, 5);
   EXPECT_EQ(steps, 1);  // the risers along the outer walls are not hazards
+  EXPECT_EQ(walls, 4);  // the closed outer wall: 4 segments
   std::filesystem::remove(file);
 }

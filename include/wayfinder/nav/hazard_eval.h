@@ -14,8 +14,8 @@ namespace wayfinder::nav {
 /// One hazard of the ground truth, plan frame (m).
 struct HazardTruth {
   std::string id;
-  std::string kind;                     ///< "obstacle" (footprint) or "step" (edge, 2 points)
-  double height_m = 0.0;                ///< obstacle height / step rise, m
+  std::string kind;       ///< "obstacle" (footprint), "step" (edge, 2 points), "wall" (segment)
+  double height_m = 0.0;  ///< obstacle height / step rise, m
   std::vector<Eigen::Vector2d> points;  ///< footprint polygon or step edge, m
 };
 
@@ -50,6 +50,12 @@ struct HazardEvalParams {
   double body_ahead_m = 0.3;            ///< reached = within this of its closest approach, m
   double min_lead_s = 1.0;              ///< obstacles: warned at least this long before, s
   double min_step_distance_m = 2.0;     ///< steps: first warned at least this far away, m
+  /// An unmatched obstacle warning within wall_match_m of a wall that lies on the walker's
+  /// true walking direction (within wall_path_half_width_m of it, ahead; the end wall of a
+  /// corridor) is counted as a wall-ahead warning, not a false one, m.
+  double wall_match_m = 0.5;
+  double wall_path_half_width_m = 0.6;  ///< m
+  double walk_direction_s = 0.5;        ///< the true walking direction over this interval, s
   /// Empty when valid; otherwise what is wrong.
   std::string validate() const;
 };
@@ -72,10 +78,11 @@ struct HazardScore {
 /// Whole result: per hazard, plus warnings that matched nothing.
 struct HazardEvaluation {
   std::vector<HazardScore> hazards;
-  int warnings = 0;         ///< all warnings
-  int person_warnings = 0;  ///< person warnings (not scored: people are not in hazards.txt)
-  int false_warnings = 0;   ///< obstacle/step warnings that matched no hazard
-  double duration_s = 0;    ///< walker samples span, s
+  int warnings = 0;             ///< all warnings
+  int person_warnings = 0;      ///< person warnings (not scored: people are not in hazards.txt)
+  int false_warnings = 0;       ///< obstacle/step warnings that matched no hazard (nor wall ahead)
+  int wall_ahead_warnings = 0;  ///< obstacle warnings at a wall on the true walking path
+  double duration_s = 0;        ///< walker samples span, s
   double falsePerMinute() const { return duration_s > 0 ? 60.0 * false_warnings / duration_s : 0; }
 };
 

@@ -53,8 +53,8 @@ std::string distancePhrase(double distance_m);
 
 /// Which hazards are warned about, and how often.
 struct HazardWarningParams {
-  double corridor_half_width_m = 0.6;   ///< half-width of the walking path ahead, m
-  double warn_distance_m = 3.0;         ///< obstacles/steps on the path warned within this, m
+  double corridor_half_width_m = 0.5;  ///< half-width of the walking path ahead (body 0.3 + 0.2), m
+  double warn_distance_m = 3.0;        ///< obstacles/steps on the path warned within this, m
   double person_warn_distance_m = 4.0;  ///< people on or approaching the path, m
   double near_distance_m = 1.0;         ///< anything this close (any bearing in view) is warned, m
   double walking_speed_mps = 1.0;       ///< for time-to-contact, m/s
@@ -68,6 +68,12 @@ struct HazardWarningParams {
   double min_gap_s = 1.0;               ///< at most one warning per this interval (urgent excepted)
   double urgent = 0.8;                  ///< urgency at or above this ignores min_gap_s
   int max_per_frame = 1;                ///< warnings released per frame, most urgent first
+  /// Walls alongside the path: a straight run of an obstacle's near edge at least this long,
+  /// m (0 disables), ...
+  double wall_min_length_m = 1.5;
+  double wall_max_angle_deg = 30.0;  ///< ... within this of the forward direction, deg, ...
+  double wall_max_residual_m = 0.1;  ///< ... its points within this of the line, m, ...
+  double wall_clearance_m = 0.5;     ///< ... and at least this far from the user: not warned, m
   /// Empty when valid; otherwise what is wrong.
   std::string validate() const;
 };
@@ -79,11 +85,20 @@ class HazardWarner {
   /// Throws InputError if params are invalid.
   explicit HazardWarner(const HazardWarningParams& params = {});
   /// Feeds the hazards of one frame; returns the warnings to say now (possibly none).
-  std::vector<HazardWarning> update(TimeNs t_ns, const std::vector<Hazard>& hazards);
+  /// @param walk_bearing_deg  direction the user walks in, deg from the camera's forward
+  ///                          (positive = right; 0 when unknown): the walking corridor and
+  ///                          the walls alongside are taken along it
+  std::vector<HazardWarning> update(TimeNs t_ns, const std::vector<Hazard>& hazards,
+                                    double walk_bearing_deg = 0.0);
   /// The warning a hazard would give if released now (relevance not checked).
-  HazardWarning describe(TimeNs t_ns, const Hazard& h) const;
-  /// Urgency in [0, 1] of a hazard, or < 0 if it is not relevant (off the path, far).
-  double urgency(const Hazard& h) const;
+  HazardWarning describe(TimeNs t_ns, const Hazard& h, double walk_bearing_deg = 0.0) const;
+  /// Urgency in [0, 1] of a hazard, or < 0 if it is not relevant (off the path, far, or a
+  /// wall alongside the walking direction that the body clears).
+  double urgency(const Hazard& h, double walk_bearing_deg = 0.0) const;
+  /// The near-edge points of an obstacle that remain after removing straight runs alongside
+  /// the walking direction (walls the user walks past; see wall_min_length_m). Points of
+  /// other kinds, and of hazards without points, are returned unchanged.
+  std::vector<Eigen::Vector2d> pointsOffWalls(const Hazard& h, double walk_bearing_deg = 0.0) const;
 
  private:
   struct Memory {

@@ -2,11 +2,13 @@
 /// @file The obstacle pipeline of one camera: floor -> polar height map (obstacles, steps)
 /// -> people tracks -> rate-limited warnings -> local plan. Frames as in ground_plane.h.
 
+#include <deque>
 #include <optional>
 #include <opencv2/core/mat.hpp>
 #include <string>
 #include <vector>
 #include <wayfinder/core/camera.h>
+#include <wayfinder/core/se3.h>
 #include <wayfinder/core/time.h>
 #include <wayfinder/nav/ground_plane.h>
 #include <wayfinder/nav/hazard_warning.h>
@@ -25,6 +27,10 @@ struct ObstacleParams {
   HazardWarningParams warnings;  ///< what is said and how often
   LocalPlannerParams planner;    ///< frontiers and RRT
   bool plan = true;              ///< run the local planner on every frame
+  /// Walking direction from camera poses (when given): the camera's displacement over this
+  /// window, s, ...
+  double walk_window_s = 0.8;
+  double walk_min_travel_m = 0.2;  ///< ... once it is at least this long, m (else: forward)
   /// Empty when valid; otherwise what is wrong (names the sub-struct).
   std::string validate() const;
 };
@@ -37,6 +43,8 @@ struct ObstacleFrame {
   std::vector<HazardWarning> warnings;  ///< what to say now, most urgent first (often none)
   std::vector<PersonTrack> people;      ///< live person tracks
   LocalPlan plan;                       ///< local plan (empty when params.plan is false)
+  double walk_bearing_deg = 0.0;        ///< walking direction used, deg from forward (+ = right)
+  bool walk_known = false;              ///< walk_bearing_deg came from the camera poses
   double floor_ms = 0, map_ms = 0, warn_ms = 0, plan_ms = 0;  ///< stage times, ms
 };
 
@@ -50,10 +58,13 @@ class ObstaclePipeline {
   /// @param people            detections of this frame (masks used when has_depth)
   /// @param goal_bearing_deg  direction of the route's next waypoint, deg (0 = ahead)
   /// @param up_prior          gravity up in the camera frame (accelerometer), if known
+  /// @param T_world_cam       camera pose (SLAM / odometry), if known: the walking direction
+  ///                          is then the recent displacement, not the camera's heading
   ObstacleFrame process(TimeNs t_ns, const cv::Mat& depth_m, const PinholeCamera& camera,
                         const std::vector<vision::PersonDetection>& people = {},
                         double goal_bearing_deg = 0.0,
-                        const std::optional<Eigen::Vector3d>& up_prior = std::nullopt);
+                        const std::optional<Eigen::Vector3d>& up_prior = std::nullopt,
+                        const std::optional<SE3>& T_world_cam = std::nullopt);
   /// The polar map of the last frame.
   const PolarHeightMap& map() const { return map_; }
   const ObstacleParams& params() const { return params_; }
@@ -65,6 +76,7 @@ class ObstaclePipeline {
   PeopleTracker people_;
   HazardWarner warner_;
   LocalPlanner planner_;
+  std::deque<std::pair<TimeNs, Eigen::Vector3d>> positions_;  // recent camera positions, world
 };
 
 /// Debug image of a frame: top-down polar map (grey unknown, white free, red obstacle,
