@@ -19,6 +19,7 @@
 #include <wayfinder/io/trajectory.h>
 #include <wayfinder/io/tum_dataset.h>
 #include <wayfinder/slam/dynamic_filter.h>
+#include <wayfinder/vision/person_adaptation.h>
 #include <wayfinder/slam/slam_runner.h>
 
 namespace {
@@ -38,6 +39,7 @@ struct SlamOptions {
   double bf = 40.0;
   wayfinder::slam::SlamParams tuning;       // BA window, close depth: for parameter studies
   std::string dynamic = "both", debug_dir;  // crowd: dynamic-feature rejection
+  std::string detector_model;               // crowd: adapted HOG SVM (`wayfinder crowd adapt`)
 };
 
 nlohmann::json medians(const std::vector<double>& v) {
@@ -134,15 +136,19 @@ void runOnce(const SlamOptions& o) {
   wayfinder::slam::DynamicFilterParams dyn;
   dyn.mode = wayfinder::slam::parseDynamicMode(o.dynamic);
   dyn.debug_dir = o.debug_dir;
+  if (!o.detector_model.empty())
+    dyn.hog.svm = wayfinder::vision::loadLinearHogModel(o.detector_model).w;
   auto filter = wayfinder::slam::makeDynamicFilter(dyn, ds.camera());
   ro.filter = filter;
   const auto run = wayfinder::slam::runSlam(ds, makeParams(o), ro);
   if (filter) {
-    std::vector<double> ms, flagged;
-    for (const auto& st : filter->stats()) ms.push_back(st.total_ms), flagged.push_back(st.flagged);
+    std::vector<double> ms, cpu, flagged;
+    for (const auto& st : filter->stats())
+      ms.push_back(st.total_ms), cpu.push_back(st.total_cpu_ms), flagged.push_back(st.flagged);
     std::fprintf(stderr,
-                 "wayfinder: slam: dynamic %s: median %.1f ms/frame, %.0f features flagged\n",
-                 o.dynamic.c_str(), median(ms), median(flagged));
+                 "wayfinder: slam: dynamic %s: median %.1f ms/frame (%.1f ms CPU), %.0f features "
+                 "flagged\n",
+                 o.dynamic.c_str(), median(ms), median(cpu), median(flagged));
   }
   wayfinder::io::writeTumTrajectory(o.out, run.trajectory);
   if (!o.keyframes.empty()) wayfinder::io::writeTumTrajectory(o.keyframes, run.keyframes);
@@ -334,6 +340,8 @@ void addCommand_slam(CLI::App& app) {
   cmd->add_option("--dynamic", o->dynamic, "reject moving people: off | detect | geometry | both")
       ->capture_default_str();
   cmd->add_option("--debug-dir", o->debug_dir, "write dynamic masks and per-frame statistics here");
+  cmd->add_option("--detector-model", o->detector_model,
+                  "person detector SVM adapted by `wayfinder crowd adapt --save`");
   cmd->add_flag("--bench", o->bench, "benchmark against OpenCV RgbdOdometry on each --dataset");
   cmd->add_flag("--quiet", o->quiet, "no progress or state-change lines");
   cmd->callback([o] {

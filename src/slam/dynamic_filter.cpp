@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <ctime>
 #include <filesystem>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -17,6 +18,12 @@ namespace {
 using Clock = std::chrono::steady_clock;
 double msSince(Clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+}
+// CPU time of the calling thread, ms: the cost independent of the machine's load.
+double threadCpuMs() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return ts.tv_sec * 1e3 + ts.tv_nsec * 1e-6;
 }
 
 float depthAt(const cv::Mat& d, cv::Point2f p) {
@@ -89,6 +96,9 @@ std::string MotionConsistencyParams::validate() const {
     return "pixel thresholds must be > 0";
   if (!(depth_rel > 0 && depth_abs_m >= 0)) return "depth_rel > 0 and depth_abs_m >= 0";
   if (min_static_points < 8) return "min_static_points must be >= 8";
+  if (!(flow_scale >= 0)) return "flow_scale must be >= 0";
+  if (!(max_moving_fraction > 0 && max_moving_fraction <= 1))
+    return "max_moving_fraction must be in (0, 1]";
   if (!(grow_tolerance_m > 0 && grow_radius_m > 0)) return "grow tolerance and radius > 0";
   if (min_seeds < 1) return "min_seeds must be >= 1";
   if (!(region_moving_fraction >= 0 && region_moving_fraction <= 1))
@@ -203,13 +213,20 @@ MotionResult MotionConsistency::update(const cv::Mat& grey_full, const cv::Mat& 
         }
       }
       r.valid = have_f || have_pose;
+      // Thresholds grow with the image motion (blur and LK error on a bobbing walking camera).
+      std::vector<float> flow;
+      for (size_t i = 0; i < sa.size(); ++i) flow.push_back(cv::norm(sb[i] - sa[i]) / s);
+      std::nth_element(flow.begin(), flow.begin() + flow.size() / 2, flow.end());
+      const double flow_med = flow[flow.size() / 2];
+      const double epi_thr = std::max(p_.epipolar_px, p_.flow_scale * flow_med);
+      const double rep_thr = std::max(p_.reproj_px, p_.flow_scale * flow_med * 1.5);
       for (size_t i = 0; i < a.size(); ++i) {
         const cv::Point2f fa = a[i] * (1.0 / s), fb = b[i] * (1.0 / s);
         if (have_f) {
           const cv::Vec3d l = Fm * cv::Vec3d(fa.x, fa.y, 1.0);
           const double den = std::hypot(l[0], l[1]);
           const double d = den > 0 ? std::abs(l[0] * fb.x + l[1] * fb.y + l[2]) / den : 0;
-          if (d > p_.epipolar_px) r.moving[i] = 1;
+          if (d > epi_thr) r.moving[i] = 1;
         }
         if (!have_pose) continue;
         const float d0 = depthAt(prev_depth_, a[i]);
@@ -219,12 +236,17 @@ MotionResult MotionConsistency::update(const cv::Mat& grey_full, const cv::Mat& 
         if (Q[2] <= 0) continue;
         const double ex = cam_.fx * Q[0] / Q[2] + cam_.cx - fb.x;
         const double ey = cam_.fy * Q[1] / Q[2] + cam_.cy - fb.y;
-        if (std::hypot(ex, ey) > p_.reproj_px) r.moving[i] = 1;
+        if (std::hypot(ex, ey) > rep_thr) r.moving[i] = 1;
         const float d1 = depthAt(depth, b[i]);
         if (d1 > 0 && std::abs(d1 - Q[2]) > std::max(p_.depth_abs_m, p_.depth_rel * Q[2]))
           r.moving[i] = 1;
       }
     }
+    // Most tracks inconsistent: the motion estimate, not the world, is wrong (and flagging
+    // them would starve the next frame's static set). No decision this frame.
+    if (r.valid && !r.moving.empty() &&
+        std::count(r.moving.begin(), r.moving.end(), 1) > p_.max_moving_fraction * r.moving.size())
+      r.valid = false;
     if (!r.valid) std::fill(r.moving.begin(), r.moving.end(), 0);
     // Grow moving seeds over depth; keep regions that hold at least min_seeds seeds.
     if (r.valid && !depth.empty()) {
@@ -243,6 +265,18 @@ MotionResult MotionConsistency::update(const cv::Mat& grey_full, const cv::Mat& 
         const float d = depth.at<float>(q);
         if (!(d > 0.f)) continue;
         const int half = std::max(3, static_cast<int>(p_.grow_radius_m * cam_.fx * s / d));
+        // A region is only kept with min_seeds seeds, all inside this window at this depth:
+        // an isolated moving track (a depth edge, noise) is not worth a flood fill.
+        if (p_.min_seeds > 1) {
+          int partners = 0;
+          for (size_t j = 0; j < b.size() && partners + 1 < p_.min_seeds; ++j) {
+            if (j == i || !r.moving[j]) continue;
+            if (std::abs(b[j].x - q.x) > half || std::abs(b[j].y - q.y) > half) continue;
+            const float dj = depthAt(depth, b[j]);
+            if (dj > 0.f && std::abs(dj - d) <= p_.grow_tolerance_m) ++partners;
+          }
+          if (partners + 1 < p_.min_seeds) continue;
+        }
         const int label = static_cast<int>(seeds.size());
         growRegion(depth, q, d, static_cast<float>(p_.grow_tolerance_m), half, label, &labels);
         seeds.push_back(1);
@@ -277,6 +311,7 @@ std::string DynamicFilterParams::validate() const {
   if (!(person_moving_fraction > 0 && person_moving_fraction <= 1))
     return "person_moving_fraction must be in (0, 1]";
   if (!(detect_scale > 0 && detect_scale <= 1)) return "detect_scale must be in (0, 1]";
+  if (detect_every < 1) return "detect_every must be >= 1";
   if (person_min_tracks < 0 || hold_frames < 0 || dilate_px < 0)
     return "person_min_tracks, hold_frames and dilate_px must be >= 0";
   return {};
@@ -301,7 +336,7 @@ DynamicFeatureFilter::DynamicFeatureFilter(const DynamicFilterParams& params,
     if (!f) throw IoError("dynamic filter: cannot write " + p_.debug_dir + "/stats.csv");
     std::fprintf(f,
                  "frame,t,features,flagged,people,people_moving,tracks,tracks_moving,"
-                 "detect_ms,motion_ms,total_ms\n");
+                 "detect_ms,motion_ms,total_ms,detect_cpu_ms,motion_cpu_ms,total_cpu_ms\n");
     std::fclose(f);
     f = std::fopen((p_.debug_dir + "/features.csv").c_str(), "w");
     if (!f) throw IoError("dynamic filter: cannot write " + p_.debug_dir + "/features.csv");
@@ -314,6 +349,7 @@ DynamicFeatureFilter::~DynamicFeatureFilter() = default;
 
 void DynamicFeatureFilter::flagDynamic(const FrameInput& in, vision::Features* f) {
   const auto t0 = Clock::now();
+  const double c0 = threadCpuMs();
   DynamicFrameStats st;
   st.features = static_cast<int>(f->size());
   cv::Mat grey;
@@ -327,9 +363,24 @@ void DynamicFeatureFilter::flagDynamic(const FrameInput& in, vision::Features* f
   std::vector<cv::Mat> person_masks;
   if (detector_) {
     const auto td = Clock::now();
-    cv::Mat bgr = in.rgb;
-    if (bgr.channels() == 1) cv::cvtColor(in.rgb, bgr, cv::COLOR_GRAY2BGR);
-    people = detector_->detect(bgr, in.depth_m, cam_);
+    const double cd = threadCpuMs();
+    if (frame_ % p_.detect_every == 0) {
+      cv::Mat bgr = in.rgb;
+      if (bgr.channels() == 1) cv::cvtColor(in.rgb, bgr, cv::COLOR_GRAY2BGR);
+      people = detector_->detect(bgr, in.depth_m, cam_);
+      last_people_ = people;
+    } else {
+      // Between detections: the last boxes, grown by a margin for the motion since, refined
+      // to the person's region in the current depth.
+      for (auto d : last_people_) {
+        const int mx = d.box.width / 8, my = d.box.height / 16;
+        d.box = cv::Rect(d.box.x - mx, d.box.y - my, d.box.width + 2 * mx, d.box.height + 2 * my) &
+                cv::Rect(0, 0, grey.cols, grey.rows);
+        if (d.box.area() <= 0) continue;
+        vision::refinePersonMask(in.depth_m, cam_, p_.hog.mask, &d);
+        people.push_back(std::move(d));
+      }
+    }
     for (const auto& d : people) {
       cv::Mat m = cv::Mat::zeros(grey.size(), CV_8U);
       if (d.has_depth && !d.mask.empty())
@@ -339,17 +390,20 @@ void DynamicFeatureFilter::flagDynamic(const FrameInput& in, vision::Features* f
       person_masks.push_back(m);
     }
     st.detect_ms = msSince(td);
+    st.detect_cpu_ms = threadCpuMs() - cd;
   }
   st.people = static_cast<int>(people.size());
   MotionResult mr;
   if (motion_) {
     const auto tm = Clock::now();
+    const double cm = threadCpuMs();
     cv::Mat prior = mask_.empty() ? cv::Mat::zeros(grey.size(), CV_8U) : mask_.clone();
     for (const auto& pm : person_masks) prior |= pm;
     mr = motion_->update(grey, in.depth_m, prior);
     st.tracks = static_cast<int>(mr.points.size());
     st.tracks_moving = static_cast<int>(std::count(mr.moving.begin(), mr.moving.end(), 1));
     st.motion_ms = msSince(tm);
+    st.motion_cpu_ms = threadCpuMs() - cm;
   }
   // Fusion.
   std::vector<Held> next_held;
@@ -395,16 +449,17 @@ void DynamicFeatureFilter::flagDynamic(const FrameInput& in, vision::Features* f
     }
   mask_ = mask;
   st.total_ms = msSince(t0);
+  st.total_cpu_ms = threadCpuMs() - c0;
   if (!p_.debug_dir.empty()) {
     char name[64];
     std::snprintf(name, sizeof name, "/masks/%06lld.png", static_cast<long long>(frame_));
     cv::imwrite(p_.debug_dir + name, mask);
     const double t = static_cast<double>(in.t_ns) * 1e-9;
     if (std::FILE* o = std::fopen((p_.debug_dir + "/stats.csv").c_str(), "a")) {
-      std::fprintf(o, "%lld,%.6f,%d,%d,%d,%d,%d,%d,%.3f,%.3f,%.3f\n",
+      std::fprintf(o, "%lld,%.6f,%d,%d,%d,%d,%d,%d,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f\n",
                    static_cast<long long>(frame_), t, st.features, st.flagged, st.people,
                    st.people_moving, st.tracks, st.tracks_moving, st.detect_ms, st.motion_ms,
-                   st.total_ms);
+                   st.total_ms, st.detect_cpu_ms, st.motion_cpu_ms, st.total_cpu_ms);
       std::fclose(o);
     }
     if (std::FILE* o = std::fopen((p_.debug_dir + "/features.csv").c_str(), "a")) {

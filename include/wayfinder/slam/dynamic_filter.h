@@ -27,22 +27,24 @@ const char* toString(DynamicMode m);
 
 /// Parameters of MotionConsistency.
 struct MotionConsistencyParams {
-  int max_corners = 400;                ///< Shi-Tomasi corners tracked per frame
-  double corner_quality = 0.005;        ///< goodFeaturesToTrack quality level
-  int corner_min_distance_px = 12;      ///< minimum corner spacing, px
-  int lk_window_px = 21;                ///< LK window side, px
-  int lk_levels = 3;                    ///< LK pyramid levels above the base
-  double fb_max_px = 1.0;               ///< forward-backward LK error above this: track dropped, px
-  double ransac_px = 1.0;               ///< RANSAC inlier threshold for F, px
-  double epipolar_px = 1.5;             ///< distance to the epipolar line above this: moving, px
-  double reproj_px = 2.5;               ///< reprojection under the camera motion above this, px
-  double pnp_ransac_px = 1.0;           ///< PnP RANSAC inlier threshold (camera motion), px
-  double depth_rel = 0.06;              ///< |measured - predicted depth| / depth above this: moving
-  double depth_abs_m = 0.05;            ///< ... and above this absolute margin: moving, m
-  int min_static_points = 20;           ///< fewer likely-static tracks: no decision this frame
-  double grow_tolerance_m = 0.25;       ///< region growing: |depth - seed depth| at most this, m
-  double grow_radius_m = 0.5;           ///< region growing: window half-size at the seed's depth, m
-  int min_seeds = 2;                    ///< moving seeds needed within a grown region to keep it
+  int max_corners = 300;             ///< Shi-Tomasi corners tracked per frame
+  double corner_quality = 0.005;     ///< goodFeaturesToTrack quality level
+  int corner_min_distance_px = 12;   ///< minimum corner spacing, px
+  int lk_window_px = 15;             ///< LK window side, px
+  int lk_levels = 3;                 ///< LK pyramid levels above the base
+  double fb_max_px = 1.0;            ///< forward-backward LK error above this: track dropped, px
+  double ransac_px = 1.0;            ///< RANSAC inlier threshold for F, px
+  double epipolar_px = 1.5;          ///< distance to the epipolar line above this: moving, px
+  double reproj_px = 2.5;            ///< reprojection under the camera motion above this, px
+  double pnp_ransac_px = 1.0;        ///< PnP RANSAC inlier threshold (camera motion), px
+  double depth_rel = 0.06;           ///< |measured - predicted depth| / depth above this: moving
+  double depth_abs_m = 0.05;         ///< ... and above this absolute margin: moving, m
+  int min_static_points = 20;        ///< fewer likely-static tracks: no decision this frame
+  double flow_scale = 0.1;           ///< epipolar / reprojection thresholds >= this x median flow
+  double max_moving_fraction = 0.5;  ///< more tracks inconsistent: no decision this frame
+  double grow_tolerance_m = 0.25;    ///< region growing: |depth - seed depth| at most this, m
+  double grow_radius_m = 0.5;        ///< region growing: window half-size at the seed's depth, m
+  int min_seeds = 2;                 ///< moving seeds needed within a grown region to keep it
   double region_moving_fraction = 0.4;  ///< ... and this share of the region's tracks
   int work_width_px = 320;              ///< images are resized to this width for flow and growing
   /// Empty when valid; otherwise what is wrong.
@@ -74,14 +76,16 @@ class MotionConsistency {
   PinholeCamera cam_;
   double scale_ = 1.0;
   cv::Mat prev_grey_, prev_depth_;
+  std::vector<cv::Mat> prev_pyr_, cur_pyr_;  ///< LK pyramids (with derivatives)
 };
 
 /// Parameters of DynamicFeatureFilter.
 struct DynamicFilterParams {
   DynamicMode mode = DynamicMode::kBoth;
   MotionConsistencyParams motion;
-  vision::HogPersonParams hog;           ///< person detector
-  double detect_scale = 0.5;             ///< overrides hog.image_scale (speed), (0, 1]
+  vision::HogPersonParams hog;  ///< person detector
+  double detect_scale = 0.5;    ///< overrides hog.image_scale (speed), (0, 1]
+  int detect_every = 3;  ///< HOG on every Nth frame; between, the last boxes re-refined by depth
   double person_moving_fraction = 0.15;  ///< moving share of tracks on a person: person moves
   int person_min_tracks = 3;             ///< fewer tracks on a person: moving by default
   int hold_frames = 5;                   ///< a moving person stays dynamic this many frames
@@ -97,6 +101,7 @@ struct DynamicFrameStats {
   int people = 0, people_moving = 0;                  ///< detections, and those judged moving
   int tracks = 0, tracks_moving = 0;                  ///< LK tracks, and those failing consistency
   double detect_ms = 0, motion_ms = 0, total_ms = 0;  ///< wall time, ms
+  double detect_cpu_ms = 0, motion_cpu_ms = 0, total_cpu_ms = 0;  ///< thread CPU time, ms
 };
 
 /// FeatureFilter fusing person detection and motion consistency: a feature is dynamic if it
@@ -125,6 +130,7 @@ class DynamicFeatureFilter : public FeatureFilter {
   std::unique_ptr<MotionConsistency> motion_;
   cv::Mat mask_;
   std::vector<Held> held_;
+  std::vector<vision::PersonDetection> last_people_;  ///< of the last frame HOG ran on
   std::vector<DynamicFrameStats> stats_;
   int64_t frame_ = 0;
 };
