@@ -40,8 +40,8 @@ struct MotionConsistencyParams {
   double depth_rel = 0.06;           ///< |measured - predicted depth| / depth above this: moving
   double depth_abs_m = 0.05;         ///< ... and above this absolute margin: moving, m
   int min_static_points = 20;        ///< fewer likely-static tracks: no decision this frame
-  double flow_scale = 0.1;           ///< epipolar / reprojection thresholds >= this x median flow
-  double max_moving_fraction = 0.5;  ///< more tracks inconsistent: no decision this frame
+  double flow_scale = 0.0;           ///< epipolar / reprojection thresholds >= this x median flow
+  double max_moving_fraction = 1.0;  ///< more tracks inconsistent: no decision this frame
   double grow_tolerance_m = 0.25;    ///< region growing: |depth - seed depth| at most this, m
   double grow_radius_m = 0.5;        ///< region growing: window half-size at the seed's depth, m
   int min_seeds = 2;                 ///< moving seeds needed within a grown region to keep it
