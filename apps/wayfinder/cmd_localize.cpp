@@ -3,6 +3,7 @@
 // map's recording and D, the share of frames within --tolerance of the truth.
 #include <wayfinder/core/error.h>
 #include <wayfinder/core/progress.h>
+#include <wayfinder/eval/alignment.h>
 #include <wayfinder/io/trajectory.h>
 #include <wayfinder/io/tum_dataset.h>
 #include <wayfinder/map/map_file_localizer.h>
@@ -11,6 +12,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <optional>
@@ -25,16 +27,33 @@ struct LocalizeOptions {
   bool quiet = false;
 };
 
-// T_gt_map from the first map keyframe that has ground truth in the map's own recording.
+// T_gt_map: the rigid transform that best aligns the map's keyframe positions with their
+// ground truth in the map's own recording (all keyframes with ground truth, least squares),
+// so the figures measure the map's accuracy over the whole route, not at one keyframe.
 std::optional<wayfinder::SE3> mapToGroundTruth(const wayfinder::map::MapData& m) {
   auto it = m.meta.find("dataset");
   if (it == m.meta.end() || !std::filesystem::is_directory(it->second)) return std::nullopt;
   const auto ds = wayfinder::io::TumDataset::open(it->second);
-  for (const auto& kf : m.keyframes)
-    for (const auto& f : ds.frames())
-      if (f.t_ns == kf.t_ns && f.T_world_cam_gt)
-        return *f.T_world_cam_gt * kf.T_world_cam.inverse();
-  return std::nullopt;
+  std::map<int64_t, wayfinder::SE3> gt;
+  for (const auto& f : ds.frames())
+    if (f.T_world_cam_gt) gt[f.t_ns] = *f.T_world_cam_gt;
+  std::vector<Eigen::Vector3d> est, truth;
+  std::optional<wayfinder::SE3> first;
+  for (const auto& kf : m.keyframes) {
+    auto g = gt.find(kf.t_ns);
+    if (g == gt.end()) continue;
+    if (!first) first = g->second * kf.T_world_cam.inverse();
+    est.push_back(kf.T_world_cam.translation());
+    truth.push_back(g->second.translation());
+  }
+  if (est.size() < 3) return first;
+  try {
+    const wayfinder::Sim3 T =
+        wayfinder::eval::alignPositions(est, truth, wayfinder::eval::AlignMode::kSE3);
+    return wayfinder::SE3(T.so3(), T.translation());
+  } catch (const wayfinder::InputError&) {
+    return first;  // keyframes on a line: fall back to the first keyframe's pose
+  }
 }
 
 }  // namespace

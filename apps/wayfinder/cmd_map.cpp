@@ -1,9 +1,11 @@
 // `wayfinder map --dataset D --out M.wfmap` builds a map file with SLAM and the place index;
 // `wayfinder map info M` summarizes one (docs/map_file.md).
 #include <wayfinder/core/error.h>
+#include <wayfinder/eval/metrics.h>
 #include <wayfinder/io/tum_dataset.h>
 #include <wayfinder/map/map_file.h>
 #include <wayfinder/map/map_file_slam.h>
+#include <wayfinder/slam/dynamic_filter.h>
 #include <CLI/CLI.hpp>
 #include <chrono>
 #include <cstdio>
@@ -18,6 +20,7 @@ namespace {
 
 struct MapOptions {
   std::string dataset, out, vocab, floorplan, camera_yaml, info_path;
+  std::string loop = "on", dynamic = "off", traj_out;
   int64_t max_frames = -1;
   bool threaded = false;
   bool quiet = false;
@@ -29,6 +32,30 @@ std::string utcNow() {
   char buf[32];
   std::strftime(buf, sizeof(buf), "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&t));
   return buf;
+}
+
+// ATE of a run against the dataset's ground truth, or nullopt without one.
+std::optional<wayfinder::eval::AteResult> ateOf(const wayfinder::io::TumDataset& ds,
+                                                const wayfinder::io::Trajectory& est) {
+  wayfinder::io::Trajectory gt;
+  for (const auto& f : ds.frames())
+    if (f.T_world_cam_gt) gt.push_back({f.t_ns, *f.T_world_cam_gt});
+  if (gt.size() < 3 || est.size() < 3) return std::nullopt;
+  return wayfinder::eval::computeAte(gt, est);
+}
+
+void printLoops(const char* label, const wayfinder::slam::LoopStats& l) {
+  std::printf(
+      "%sloops: %d keyframes checked, %d consistent candidates, %d closed, %d rejected by "
+      "geometry, %d by the correction check\n",
+      label, l.keyframes_checked, l.candidates, l.accepted, l.rejected_geometry,
+      l.rejected_correction);
+  for (const auto& e : l.loops)
+    std::printf(
+        "  loop: keyframe %lld -> %lld, %d inliers, correction %.3f m %.2f deg after %.1f m, "
+        "%d points fused, %.0f ms\n",
+        static_cast<long long>(e.keyframe), static_cast<long long>(e.candidate), e.inliers,
+        e.correction_m, e.correction_deg, e.path_m, e.points_fused, e.ms);
 }
 
 }  // namespace
@@ -46,6 +73,12 @@ void addCommand_map(CLI::App& app) {
   cmd->add_option("--camera-yaml", o->camera_yaml, "Intrinsics YAML overriding the folder's");
   cmd->add_option("--max-frames", o->max_frames, "Stop after this many frames");
   cmd->add_flag("--threaded", o->threaded, "Local mapping on its own thread");
+  cmd->add_option("--loop", o->loop,
+                  "Loop closing: on | off | compare (runs off, then on, and prints both ATEs)")
+      ->capture_default_str();
+  cmd->add_option("--dynamic", o->dynamic, "Reject moving people: off | detect | geometry | both")
+      ->capture_default_str();
+  cmd->add_option("--trajectory", o->traj_out, "Write every frame's pose (TUM format)");
   cmd->add_flag("--quiet", o->quiet, "No progress");
 
   auto* info = cmd->add_subcommand("info", "Summarize a map file");
@@ -73,13 +106,47 @@ void addCommand_map(CLI::App& app) {
     const auto ds = wayfinder::io::TumDataset::open(o->dataset, dp);
     std::optional<wayfinder::place::Vocabulary> voc;
     if (!o->vocab.empty()) voc = wayfinder::place::Vocabulary::load(o->vocab);
+    if (o->loop != "on" && o->loop != "off" && o->loop != "compare")
+      throw wayfinder::InputError("map: --loop must be on, off or compare, not '" + o->loop + "'");
     wayfinder::map::MapBuildParams p;
     p.slam.threaded = o->threaded;
     p.max_frames = o->max_frames;
     p.progress = !o->quiet;
+    auto makeFilter = [&] {
+      wayfinder::slam::DynamicFilterParams dyn;
+      dyn.mode = wayfinder::slam::parseDynamicMode(o->dynamic);
+      return wayfinder::slam::makeDynamicFilter(dyn, ds.camera());
+    };
+    std::optional<wayfinder::eval::AteResult> ate_off;
+    if (o->loop == "compare") {
+      p.loop_closing = false;
+      p.filter = makeFilter();
+      wayfinder::map::MapBuildReport off;
+      wayfinder::map::buildMapFromDataset(ds, voc ? &*voc : nullptr, p, &off);
+      ate_off = ateOf(ds, off.trajectory);
+      std::printf("loop off: %d frames (%d tracked) in %.1f s\n", off.frames, off.frames_tracked,
+                  off.wall_s);
+      if (ate_off)
+        std::printf("loop off: ATE RMSE %.3f m (median %.3f, max %.3f) over %d frames\n",
+                    ate_off->stats.rmse, ate_off->stats.median, ate_off->stats.max,
+                    ate_off->stats.count);
+    }
+    p.loop_closing = o->loop != "off";
+    if (p.loop_closing && !voc) throw wayfinder::InputError("map: loop closing needs --vocab");
+    p.filter = makeFilter();
     wayfinder::map::MapBuildReport rep;
     wayfinder::map::MapData m =
         wayfinder::map::buildMapFromDataset(ds, voc ? &*voc : nullptr, p, &rep);
+    const char* label = p.loop_closing ? "loop on: " : "loop off: ";
+    if (p.loop_closing) printLoops(label, rep.loops);
+    if (const auto ate = ateOf(ds, rep.trajectory)) {
+      std::printf("%sATE RMSE %.3f m (median %.3f, max %.3f) over %d frames\n", label,
+                  ate->stats.rmse, ate->stats.median, ate->stats.max, ate->stats.count);
+      if (ate_off)
+        std::printf("ATE with loop closing / without: %.3f\n",
+                    ate->stats.rmse / ate_off->stats.rmse);
+    }
+    if (!o->traj_out.empty()) wayfinder::io::writeTumTrajectory(o->traj_out, rep.trajectory);
     if (!o->floorplan.empty()) {
       std::ifstream in(o->floorplan);
       if (!in) throw wayfinder::IoError("cannot read floor plan '" + o->floorplan + "'");

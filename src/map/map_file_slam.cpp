@@ -10,7 +10,7 @@
 namespace wayfinder::map {
 
 std::string MapBuildParams::validate() const {
-  std::string err = slam.validate();
+  std::string err = slam.validate() + loop_detector.validate();
   if (thumbnail_width < 0 || thumbnail_width > 1024) err += "thumbnail_width must be 0..1024; ";
   return err;
 }
@@ -72,7 +72,12 @@ MapData buildMapFromDataset(const io::TumDataset& ds, const place::Vocabulary* v
                             const MapBuildParams& params, MapBuildReport* report) {
   if (auto err = params.validate(); !err.empty()) throw InputError("map build: " + err);
   const auto t0 = std::chrono::steady_clock::now();
-  slam::SlamSystem slam(params.slam, ds.camera());
+  std::shared_ptr<slam::LoopDetector> detector;
+  if (params.loop_closing && vocabulary && !vocabulary->empty())
+    detector = std::make_shared<place::BowLoopDetector>(
+        std::shared_ptr<const place::Vocabulary>(vocabulary, [](const place::Vocabulary*) {}),
+        params.loop_detector);
+  slam::SlamSystem slam(params.slam, ds.camera(), {}, params.filter, detector);
   size_t n = ds.frames().size();
   if (params.max_frames >= 0) n = std::min(n, static_cast<size_t>(params.max_frames));
   ProgressReporter progress("map", static_cast<int64_t>(n), params.progress ? stderr : nullptr);
@@ -97,6 +102,8 @@ MapData buildMapFromDataset(const io::TumDataset& ds, const place::Vocabulary* v
     auto lock = slam.map().lock();
     m = mapDataFromSlam(slam.map(), ds.camera(), vocabulary, thumbnails);
   }
+  rep.trajectory = slam.trajectory();
+  rep.loops = slam.stats().loops;
   rep.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   m.meta["dataset"] = ds.directory();
   m.meta["frames"] = std::to_string(rep.frames);

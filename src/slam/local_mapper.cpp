@@ -143,6 +143,7 @@ void LocalMapper::process(KeyFrameId kf) {
   t0 = Clock::now();
   const int kf_culled = cullKeyFrames(kf);
   const double cull2_ms = msSince(t0);
+  if (hook_) hook_(kf);
   std::lock_guard<std::mutex> slk(stats_mutex_);
   ++stats_.keyframes_processed;
   stats_.points_culled += culled;

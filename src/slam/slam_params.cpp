@@ -57,7 +57,8 @@ std::string RelocalizerParams::validate() const {
 }
 
 std::string SlamParams::validate() const {
-  return orb.validate() + tracker.validate() + mapper.validate() + reloc.validate();
+  return orb.validate() + tracker.validate() + mapper.validate() + reloc.validate() +
+         loop.validate();
 }
 
 }  // namespace wayfinder::slam

@@ -7,7 +7,8 @@
 namespace wayfinder::slam {
 
 SlamSystem::SlamSystem(const SlamParams& params, const PinholeCamera& camera, LogSink log,
-                       std::shared_ptr<FeatureFilter> filter)
+                       std::shared_ptr<FeatureFilter> filter,
+                       std::shared_ptr<LoopDetector> loop_detector)
     : params_(params), camera_(camera), log_(std::move(log)) {
   if (const auto err = params_.validate(); !err.empty()) throw InputError("slam params: " + err);
   if (const auto err = camera_.validate(); !err.empty()) throw InputError("camera: " + err);
@@ -27,6 +28,10 @@ SlamSystem::SlamSystem(const SlamParams& params, const PinholeCamera& camera, Lo
   K.width = camera_.width;
   K.height = camera_.height;
   mapper_ = std::make_unique<LocalMapper>(map_, params_, K, sigma2);
+  if (loop_detector && params_.loop.enabled) {
+    loop_closer_ = std::make_unique<LoopCloser>(map_, params_, K, sigma2, std::move(loop_detector));
+    mapper_->setKeyFrameHook([this](KeyFrameId kf) { loop_closer_->process(kf); });
+  }
   tracker_ =
       std::make_unique<Tracker>(map_, *mapper_, params_, camera_, counting, std::move(filter));
   if (params_.threaded) mapper_->start();
@@ -101,6 +106,7 @@ SlamStats SlamSystem::stats() const {
   }
   s.state_changes = state_changes_;
   s.mapper = mapper_->stats();
+  if (loop_closer_) s.loops = loop_closer_->stats();
   auto lk = map_.lock();
   s.keyframes_in_map = static_cast<int>(map_.numKeyFrames());
   s.points_in_map = static_cast<int>(map_.numPoints());

@@ -4,6 +4,7 @@
 /// called sequentially (deterministic mode).
 
 #include <atomic>
+#include <functional>
 #include <mutex>
 #include <thread>
 #include <vector>
@@ -55,8 +56,12 @@ class LocalMapper {
   bool idle() const;
   MapperStats stats() const;
 
-  /// All work for one keyframe (culling, triangulation, fusion, BA, keyframe culling).
+  /// All work for one keyframe (culling, triangulation, fusion, BA, keyframe culling), then
+  /// the keyframe hook.
   void process(KeyFrameId kf);
+  /// Called with each keyframe after its local mapping, on the mapper's thread (threaded) or
+  /// inline (sequential); the loop closer's entry. Set before start().
+  void setKeyFrameHook(std::function<void(KeyFrameId)> hook) { hook_ = std::move(hook); }
 
  private:
   int cullRecentPoints(KeyFrameId kf);
@@ -75,6 +80,7 @@ class LocalMapper {
   std::vector<std::pair<PointId, KeyFrameId>> recent_points_;  ///< mapper thread only
   mutable std::mutex stats_mutex_;
   MapperStats stats_;
+  std::function<void(KeyFrameId)> hook_;
 };
 
 }  // namespace wayfinder::slam

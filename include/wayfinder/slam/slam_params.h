@@ -2,6 +2,7 @@
 /// @file Parameters of every SLAM stage, plain structs with defaults and validate().
 
 #include <string>
+#include <wayfinder/slam/loop_closer_params.h>
 #include <wayfinder/vision/orb_extractor.h>
 
 namespace wayfinder::slam {
@@ -76,6 +77,7 @@ struct SlamParams {
   TrackerParams tracker;
   LocalMapperParams mapper;
   RelocalizerParams reloc;
+  LoopCloserParams loop;  ///< used only when SlamSystem is given a LoopDetector
   bool threaded = false;  ///< mapping on its own thread; false: sequential, deterministic
   /// Empty when valid; otherwise what is wrong.
   std::string validate() const;

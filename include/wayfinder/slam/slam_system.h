@@ -8,6 +8,7 @@
 #include <wayfinder/io/trajectory.h>
 #include <wayfinder/slam/frame.h>
 #include <wayfinder/slam/local_mapper.h>
+#include <wayfinder/slam/loop_closer.h>
 #include <wayfinder/slam/map.h>
 #include <wayfinder/slam/slam_params.h>
 #include <wayfinder/slam/tracker.h>
@@ -25,6 +26,7 @@ struct SlamStats {
   int state_changes = 0;
   double mean_features = 0, mean_matches = 0, mean_inliers = 0;
   MapperStats mapper;
+  LoopStats loops;                     ///< empty without a LoopDetector
   std::vector<FrameResult> per_frame;  ///< one entry per input frame, in order
 };
 
@@ -32,9 +34,11 @@ struct SlamStats {
 /// inline (sequential, deterministic). Thread-safety: call process()/finish() from one thread.
 class SlamSystem {
  public:
-  /// Throws InputError when params or camera are invalid.
+  /// Throws InputError when params or camera are invalid. With a `loop_detector` (and
+  /// params.loop.enabled) a LoopCloser runs after each keyframe's local mapping.
   SlamSystem(const SlamParams& params, const PinholeCamera& camera, LogSink log = {},
-             std::shared_ptr<FeatureFilter> filter = nullptr);
+             std::shared_ptr<FeatureFilter> filter = nullptr,
+             std::shared_ptr<LoopDetector> loop_detector = nullptr);
   ~SlamSystem();
   SlamSystem(const SlamSystem&) = delete;
   SlamSystem& operator=(const SlamSystem&) = delete;
@@ -59,6 +63,7 @@ class SlamSystem {
   PinholeCamera camera_;
   LogSink log_;
   Map map_;
+  std::unique_ptr<LoopCloser> loop_closer_;
   std::unique_ptr<LocalMapper> mapper_;
   std::unique_ptr<Tracker> tracker_;
   std::vector<FrameResult> results_;

@@ -1,0 +1,33 @@
+#pragma once
+/// @file Parameters of loop closing (slam/loop_closer.h), kept apart so that SlamParams can
+/// hold them without pulling in the loop closer.
+
+#include <string>
+
+namespace wayfinder::slam {
+
+/// Loop closing: geometric verification of a detector's candidates, the sanity check on the
+/// size of the correction, pose-graph optimization, point fusion and local BA.
+struct LoopCloserParams {
+  bool enabled = true;                  ///< close loops when the system has a LoopDetector
+  int min_matches = 20;                 ///< descriptor matches with the candidate to try PnP
+  int max_descriptor_distance = 64;     ///< Hamming bits accepted in verification matching
+  int ransac_iterations = 300;          ///< PnP RANSAC iterations
+  double ransac_reprojection_px = 4.0;  ///< PnP inlier threshold, px
+  int min_pnp_inliers = 15;             ///< RANSAC inliers to go on
+  int min_inliers = 40;                 ///< inliers after the guided search of the loop side
+  int loop_neighbours = 10;             ///< covisible keyframes of the candidate (loop side)
+  double search_radius_px = 8.0;        ///< guided search radius at pyramid level 0, px
+  double max_correction_m = 1.0;        ///< position correction always accepted, m
+  double max_correction_ratio = 0.15;   ///< ... or this share of the path since the candidate
+  double max_correction_deg = 30.0;     ///< largest accepted rotation correction, deg
+  int essential_min_weight = 100;       ///< covisibility edges kept in the pose graph (points)
+  double loop_edge_weight = 10.0;       ///< information of a loop edge relative to odometry
+  int pose_graph_iterations = 50;       ///< Levenberg-Marquardt iterations
+  int cooldown_keyframes = 5;           ///< keyframes after a closed loop with no detection
+  bool local_ba = true;                 ///< local BA around the keyframe after closing
+  /// Empty when valid; otherwise what is wrong.
+  std::string validate() const;
+};
+
+}  // namespace wayfinder::slam

@@ -1,0 +1,419 @@
+#include <wayfinder/slam/loop_closer.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <set>
+#include <sstream>
+#include <unordered_map>
+#include <unordered_set>
+#include <wayfinder/core/error.h>
+#include <wayfinder/slam/bundle_adjuster.h>
+#include <wayfinder/slam/pose_graph.h>
+#include <wayfinder/slam/pose_optimizer.h>
+#include <wayfinder/vision/feature_matcher.h>
+
+namespace wayfinder::slam {
+
+namespace {
+using Clock = std::chrono::steady_clock;
+double msSince(Clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+}
+constexpr double kPi = 3.14159265358979323846;
+
+double rotationDeg(const SE3& a, const SE3& b) {
+  const Eigen::Quaterniond d = a.quaternion().conjugate() * b.quaternion();
+  return 2.0 * std::atan2(d.vec().norm(), std::abs(d.w())) * 180.0 / kPi;
+}
+
+PoseObservation observationOf(const vision::Features& f, int i, const Eigen::Vector3d& p_world,
+                              const std::vector<double>& level_sigma2) {
+  PoseObservation o;
+  o.p_world = p_world;
+  o.uv = f.undist[i];
+  o.has_right = f.depth[i] > 0;
+  o.u_right = o.has_right ? f.u_right[i] : -1.0;
+  o.sigma2 = level_sigma2.at(f.keypoints[i].octave);
+  return o;
+}
+}  // namespace
+
+std::string LoopCloserParams::validate() const {
+  std::ostringstream os;
+  if (min_matches < 6) os << "loop.min_matches must be >= 6; ";
+  if (max_descriptor_distance < 0 || max_descriptor_distance > 256)
+    os << "loop.max_descriptor_distance must be in [0, 256]; ";
+  if (ransac_iterations < 1) os << "loop.ransac_iterations must be >= 1; ";
+  if (!(ransac_reprojection_px > 0)) os << "loop.ransac_reprojection_px must be > 0; ";
+  if (min_pnp_inliers < 6) os << "loop.min_pnp_inliers must be >= 6; ";
+  if (min_inliers < min_pnp_inliers) os << "loop.min_inliers must be >= min_pnp_inliers; ";
+  if (loop_neighbours < 0) os << "loop.loop_neighbours must be >= 0; ";
+  if (!(search_radius_px > 0)) os << "loop.search_radius_px must be > 0; ";
+  if (!(max_correction_m >= 0) || !(max_correction_ratio >= 0))
+    os << "loop.max_correction_m and max_correction_ratio must be >= 0; ";
+  if (!(max_correction_deg > 0 && max_correction_deg <= 180))
+    os << "loop.max_correction_deg must be in (0, 180]; ";
+  if (essential_min_weight < 1) os << "loop.essential_min_weight must be >= 1; ";
+  if (!(loop_edge_weight > 0)) os << "loop.loop_edge_weight must be > 0; ";
+  if (pose_graph_iterations < 1) os << "loop.pose_graph_iterations must be >= 1; ";
+  if (cooldown_keyframes < 0) os << "loop.cooldown_keyframes must be >= 0; ";
+  return os.str();
+}
+
+LoopCloser::LoopCloser(Map& map, const SlamParams& params, const StereoIntrinsics& K,
+                       std::vector<double> level_sigma2, std::shared_ptr<LoopDetector> detector)
+    : map_(map),
+      params_(params),
+      K_(K),
+      level_sigma2_(std::move(level_sigma2)),
+      detector_(std::move(detector)) {
+  WF_ASSERT(detector_, "LoopCloser needs a LoopDetector");
+}
+
+LoopStats LoopCloser::stats() const {
+  std::lock_guard<std::mutex> lk(stats_mutex_);
+  return stats_;
+}
+
+double LoopCloser::pathLength(KeyFrameId from, KeyFrameId to) const {
+  // Keyframe ids grow along the trajectory; culled ones are skipped.
+  std::vector<KeyFrameId> ids = map_.keyFrameIds();
+  std::sort(ids.begin(), ids.end());
+  double len = 0;
+  const KeyFrame* prev = nullptr;
+  for (KeyFrameId id : ids) {
+    if (id < std::min(from, to) || id > std::max(from, to)) continue;
+    const KeyFrame* k = map_.keyFrame(id);
+    if (prev) len += (k->centre() - prev->centre()).norm();
+    prev = k;
+  }
+  return len;
+}
+
+LoopCloser::Verification LoopCloser::verify(KeyFrameId kf_id, KeyFrameId cand_id) const {
+  Verification v;
+  const KeyFrame* k = map_.keyFrame(kf_id);
+  const KeyFrame* c = map_.keyFrame(cand_id);
+  if (!k || !c) return v;
+  const LoopCloserParams& lp = params_.loop;
+  // 1. Descriptor matches between the keyframe's features and the candidate's points.
+  std::vector<int> rows;
+  for (size_t i = 0; i < k->features.size(); ++i)
+    if (!k->features.dynamic[i]) rows.push_back(static_cast<int>(i));
+  std::vector<PointId> cand_points;
+  cv::Mat cand_desc;
+  for (size_t i = 0; i < c->points.size(); ++i) {
+    const MapPoint* mp = c->points[i] == kNoId ? nullptr : map_.point(c->points[i]);
+    if (!mp || mp->descriptor.empty()) continue;
+    cand_points.push_back(c->points[i]);
+    cand_desc.push_back(mp->descriptor);
+  }
+  if (static_cast<int>(cand_points.size()) < lp.min_matches) return v;
+  vision::MatcherParams mp;
+  mp.max_distance = lp.max_descriptor_distance;
+  mp.ratio = 0.75;
+  const auto matches = vision::matchBruteForce(k->features.descriptors, rows, cand_desc, mp);
+  if (static_cast<int>(matches.size()) < lp.min_matches) return v;
+  // 2. EPnP RANSAC, then pose optimization with the depth residual on the inliers.
+  std::vector<Eigen::Vector3d> pw;
+  std::vector<Eigen::Vector2d> uv;
+  for (const auto& m : matches) {
+    pw.push_back(map_.point(cand_points[m.b])->p_world);
+    uv.push_back(k->features.undist[m.a]);
+  }
+  const PnpResult pnp = solvePnpRansac(pw, uv, K_, lp.ransac_iterations, lp.ransac_reprojection_px,
+                                       lp.min_pnp_inliers);
+  if (!pnp.ok) return v;
+  std::vector<PoseObservation> obs;
+  std::vector<std::pair<int, PointId>> assoc;
+  for (int idx : pnp.inliers) {
+    const auto& m = matches[idx];
+    obs.push_back(observationOf(k->features, m.a, pw[idx], level_sigma2_));
+    assoc.emplace_back(m.a, cand_points[m.b]);
+  }
+  PoseOptimizationResult opt = optimizePose(pnp.T_cam_world, obs, K_, params_.tracker.pose);
+  if (opt.num_inliers < lp.min_pnp_inliers) return v;
+  // 3. Guided search: project the points of the candidate and its covisible neighbours.
+  std::vector<KeyFrameId> loop_side = c->bestCovisible(lp.loop_neighbours);
+  loop_side.insert(loop_side.begin(), cand_id);
+  std::vector<PointId> loop_points;
+  std::unordered_set<PointId> seen;
+  for (KeyFrameId id : loop_side)
+    if (const KeyFrame* lk = map_.keyFrame(id))
+      for (PointId p : lk->points)
+        if (p != kNoId && map_.point(p) && seen.insert(p).second) loop_points.push_back(p);
+  const SE3 T = opt.T_cam_world;
+  const Eigen::Vector3d C = T.inverse().translation();
+  std::vector<PointId> taken(k->features.size(), kNoId);
+  std::vector<int> best_dist(k->features.size(), 257);
+  const double sf = params_.orb.scale_factor;
+  const int levels = params_.orb.num_levels;
+  for (PointId p : loop_points) {
+    const MapPoint* q = map_.point(p);
+    if (q->descriptor.empty()) continue;
+    const Eigen::Vector3d pc = T * q->p_world;
+    if (pc.z() <= 0.1) continue;
+    const Eigen::Vector3d proj = projectStereo(K_, pc);
+    if (proj.x() < 0 || proj.y() < 0 || proj.x() >= K_.width || proj.y() >= K_.height) continue;
+    const double dist = (q->p_world - C).norm();
+    if (dist < 0.8 * q->min_distance || dist > 1.2 * q->max_distance) continue;
+    const int level =
+        std::clamp(static_cast<int>(std::ceil(std::log(q->max_distance / dist) / std::log(sf))), 0,
+                   levels - 1);
+    const double radius = lp.search_radius_px * std::pow(sf, level);
+    int best = 257, second = 257, best_j = -1;
+    for (int j : k->grid.inArea(k->features, proj.x(), proj.y(), radius, level - 1, level + 1)) {
+      if (k->features.dynamic[j]) continue;
+      const int d = vision::descriptorDistance(q->descriptor.ptr<uint8_t>(),
+                                               k->features.descriptors.ptr<uint8_t>(j));
+      if (d < best) {
+        second = best;
+        best = d;
+        best_j = j;
+      } else if (d < second) {
+        second = d;
+      }
+    }
+    if (best_j < 0 || best > lp.max_descriptor_distance || best > 0.9 * second) continue;
+    if (best >= best_dist[best_j]) continue;
+    best_dist[best_j] = best;
+    taken[best_j] = p;
+  }
+  // RANSAC inliers stay unless the search found a better point for their keypoint.
+  for (const auto& [i, p] : assoc)
+    if (taken[i] == kNoId) taken[i] = p;
+  obs.clear();
+  assoc.clear();
+  for (size_t i = 0; i < taken.size(); ++i) {
+    if (taken[i] == kNoId) continue;
+    obs.push_back(observationOf(k->features, static_cast<int>(i), map_.point(taken[i])->p_world,
+                                level_sigma2_));
+    assoc.emplace_back(static_cast<int>(i), taken[i]);
+  }
+  opt = optimizePose(T, obs, K_, params_.tracker.pose);
+  if (opt.num_inliers < lp.min_inliers) return v;
+  v.ok = true;
+  v.T_cam_world = opt.T_cam_world;
+  for (size_t i = 0; i < assoc.size(); ++i)
+    if (opt.inlier[i]) v.matches.push_back(assoc[i]);
+  return v;
+}
+
+bool LoopCloser::process(KeyFrameId kf) {
+  const auto t0 = Clock::now();
+  std::vector<KeyFrameId> candidates;
+  Verification v;
+  KeyFrameId accepted = kNoId;
+  LoopEvent ev;
+  int rejected_geometry = 0, rejected_correction = 0;
+  {
+    auto lk = map_.lock();
+    if (!map_.keyFrame(kf)) return false;
+    candidates = detector_->detect(map_, kf);
+    if (kf - last_loop_kf_ <= params_.loop.cooldown_keyframes) candidates.clear();
+    for (KeyFrameId cand : candidates) {
+      if (!map_.keyFrame(cand)) continue;
+      Verification vc = verify(kf, cand);
+      if (!vc.ok) {
+        ++rejected_geometry;
+        continue;
+      }
+      // A true loop corrects the drift accumulated since the candidate; a place that merely
+      // looks the same (a repeated corridor) asks for a jump far beyond it.
+      const KeyFrame* k = map_.keyFrame(kf);
+      const SE3 T_world_new = vc.T_cam_world.inverse();
+      const double dpos = (T_world_new.translation() - k->centre()).norm();
+      const double drot = rotationDeg(k->T_cam_world.inverse(), T_world_new);
+      const double path = pathLength(cand, kf);
+      if (dpos >
+              std::max(params_.loop.max_correction_m, params_.loop.max_correction_ratio * path) ||
+          drot > params_.loop.max_correction_deg) {
+        ++rejected_correction;
+        continue;
+      }
+      v = std::move(vc);
+      accepted = cand;
+      ev.keyframe = kf;
+      ev.candidate = cand;
+      ev.inliers = static_cast<int>(v.matches.size());
+      ev.correction_m = dpos;
+      ev.correction_deg = drot;
+      ev.path_m = path;
+      break;
+    }
+    if (accepted != kNoId) {
+      ev.points_fused = closeLoop(kf, accepted, v);
+      detector_->loopClosed(kf);
+      last_loop_kf_ = kf;
+    }
+  }
+  if (accepted != kNoId && params_.loop.local_ba)
+    localBundleAdjust(map_, kf, K_, params_.mapper, level_sigma2_, params_.orb.scale_factor);
+  const double ms = msSince(t0);
+  std::lock_guard<std::mutex> slk(stats_mutex_);
+  ++stats_.keyframes_checked;
+  stats_.candidates += static_cast<int>(candidates.size());
+  stats_.rejected_geometry += rejected_geometry;
+  stats_.rejected_correction += rejected_correction;
+  stats_.detect_ms.push_back(ms);
+  if (accepted != kNoId) {
+    ev.ms = ms;
+    ++stats_.accepted;
+    stats_.loops.push_back(ev);
+  }
+  return accepted != kNoId;
+}
+
+int LoopCloser::closeLoop(KeyFrameId kf_id, KeyFrameId cand_id, const Verification& v) {
+  const LoopCloserParams& lp = params_.loop;
+  std::vector<KeyFrameId> ids = map_.keyFrameIds();
+  std::sort(ids.begin(), ids.end());
+  std::unordered_map<KeyFrameId, SE3> old_T_cam_world;
+  for (KeyFrameId id : ids) old_T_cam_world[id] = map_.keyFrame(id)->T_cam_world;
+  const KeyFrame* k = map_.keyFrame(kf_id);
+  const SE3 T_world_kf_new = v.T_cam_world.inverse();
+  // The keyframe's neighbourhood moves rigidly with it as the starting guess.
+  std::vector<KeyFrameId> current_side = k->bestCovisible(lp.loop_neighbours);
+  current_side.insert(current_side.begin(), kf_id);
+  const SE3 correction = T_world_kf_new * k->T_cam_world;  // old world -> new world near kf
+  PoseGraph graph;
+  // Keyframes already tied to the loop side (and the fixed origin) keep their poses.
+  std::unordered_set<KeyFrameId> moved(current_side.begin(), current_side.end());
+  moved.erase(map_.originKeyFrame());
+  moved.erase(cand_id);
+  for (KeyFrameId id : map_.keyFrame(cand_id)->bestCovisible(lp.loop_neighbours)) moved.erase(id);
+  for (KeyFrameId id : ids) {
+    const SE3 T_world_cam = old_T_cam_world[id].inverse();
+    graph.addNode(id, moved.count(id) ? correction * T_world_cam : T_world_cam,
+                  id == map_.originKeyFrame());
+  }
+  auto relative = [&](KeyFrameId a, KeyFrameId b) {
+    return old_T_cam_world[a] * old_T_cam_world[b].inverse();  // T_a_b from the old estimates
+  };
+  std::set<std::pair<KeyFrameId, KeyFrameId>> added;
+  auto addEdge = [&](KeyFrameId a, KeyFrameId b, const SE3& T_a_b, double w) {
+    if (a == b || !old_T_cam_world.count(a) || !old_T_cam_world.count(b)) return;
+    graph.addEdge({a, b, T_a_b, w});
+  };
+  for (KeyFrameId id : ids) {
+    const KeyFrame* kk = map_.keyFrame(id);
+    if (kk->parent != kNoId && old_T_cam_world.count(kk->parent) &&
+        added.insert({std::min(id, kk->parent), std::max(id, kk->parent)}).second)
+      addEdge(kk->parent, id, relative(kk->parent, id), 1.0);
+    for (const auto& [nb, w] : kk->covisibility)
+      if (w >= lp.essential_min_weight && added.insert({std::min(id, nb), std::max(id, nb)}).second)
+        addEdge(std::min(id, nb), std::max(id, nb), relative(std::min(id, nb), std::max(id, nb)),
+                1.0);
+  }
+  if (!graph.numEdges() && ids.size() > 1) {
+    // No spanning tree (should not happen): chain consecutive keyframes.
+    for (size_t i = 1; i < ids.size(); ++i)
+      addEdge(ids[i - 1], ids[i], relative(ids[i - 1], ids[i]), 1.0);
+  }
+  for (const LoopEdge& e : loop_edges_) addEdge(e.from, e.to, e.T_from_to, lp.loop_edge_weight);
+  const SE3 T_cand_kf = map_.keyFrame(cand_id)->T_cam_world * T_world_kf_new;
+  addEdge(cand_id, kf_id, T_cand_kf, lp.loop_edge_weight);
+  loop_edges_.push_back({cand_id, kf_id, T_cand_kf});
+  PoseGraphParams pgp;
+  pgp.max_iterations = lp.pose_graph_iterations;
+  graph.optimize(pgp);
+  for (KeyFrameId id : ids) map_.keyFrame(id)->T_cam_world = graph.pose(id).inverse();
+  // Points move with the keyframe that made them (or any that sees them).
+  for (const auto& [pid, p] : map_.points()) {
+    (void)p;
+    MapPoint* mp = map_.point(pid);
+    KeyFrameId ref = mp->first_kf;
+    if (!old_T_cam_world.count(ref)) {
+      ref = kNoId;
+      for (const auto& [okf, idx] : mp->observations)
+        if (old_T_cam_world.count(okf)) {
+          ref = okf;
+          break;
+        }
+    }
+    if (ref == kNoId) continue;
+    mp->p_world = map_.keyFrame(ref)->T_cam_world.inverse() * (old_T_cam_world[ref] * mp->p_world);
+  }
+  // Fusion: the verified matches first, then the loop side projected into the current side.
+  int fused = 0;
+  for (const auto& [i, q] : v.matches) {
+    KeyFrame* kk = map_.keyFrame(kf_id);
+    MapPoint* mq = map_.point(q);
+    if (!mq) continue;
+    const PointId p = kk->points[i];
+    if (p == q) continue;
+    if (p != kNoId && map_.point(p)) {
+      map_.replacePoint(p, q);
+      ++fused;
+    } else if (!mq->observations.count(kf_id)) {
+      map_.addObservation(q, kf_id, i);
+      ++fused;
+    }
+  }
+  std::vector<KeyFrameId> loop_side = map_.keyFrame(cand_id)->bestCovisible(lp.loop_neighbours);
+  loop_side.insert(loop_side.begin(), cand_id);
+  std::vector<PointId> loop_points;
+  std::unordered_set<PointId> seen;
+  for (KeyFrameId id : loop_side)
+    if (const KeyFrame* lk = map_.keyFrame(id))
+      for (PointId p : lk->points)
+        if (p != kNoId && map_.point(p) && seen.insert(p).second) loop_points.push_back(p);
+  for (KeyFrameId t : current_side) fused += fuseInto(t, loop_points);
+  std::unordered_set<PointId> touched;
+  for (KeyFrameId t : current_side)
+    if (const KeyFrame* tk = map_.keyFrame(t))
+      for (PointId p : tk->points)
+        if (p != kNoId) touched.insert(p);
+  for (PointId p : touched)
+    if (map_.point(p))
+      map_.updatePointAppearance(p, params_.orb.scale_factor, params_.orb.num_levels);
+  for (KeyFrameId t : current_side) map_.updateConnections(t);
+  for (KeyFrameId t : loop_side) map_.updateConnections(t);
+  return fused;
+}
+
+int LoopCloser::fuseInto(KeyFrameId tid, const std::vector<PointId>& loop_points) {
+  KeyFrame* t = map_.keyFrame(tid);
+  if (!t) return 0;
+  const double sf = params_.orb.scale_factor;
+  const int levels = params_.orb.num_levels;
+  const Eigen::Vector3d C = t->centre();
+  int fused = 0;
+  for (PointId p : loop_points) {
+    MapPoint* mp = map_.point(p);
+    if (!mp || mp->descriptor.empty() || mp->observations.count(tid)) continue;
+    const Eigen::Vector3d pc = t->T_cam_world * mp->p_world;
+    if (pc.z() <= 0.1) continue;
+    const Eigen::Vector3d proj = projectStereo(K_, pc);
+    if (proj.x() < 0 || proj.y() < 0 || proj.x() >= K_.width || proj.y() >= K_.height) continue;
+    const double dist = (mp->p_world - C).norm();
+    if (dist < 0.8 * mp->min_distance || dist > 1.2 * mp->max_distance) continue;
+    const int level =
+        std::clamp(static_cast<int>(std::ceil(std::log(mp->max_distance / dist) / std::log(sf))), 0,
+                   levels - 1);
+    const double radius = 4.0 * std::pow(sf, level);
+    int best = 257, best_j = -1;
+    for (int j : t->grid.inArea(t->features, proj.x(), proj.y(), radius, level - 1, level + 1)) {
+      if (t->features.dynamic[j]) continue;
+      const int d = vision::descriptorDistance(mp->descriptor.ptr<uint8_t>(),
+                                               t->features.descriptors.ptr<uint8_t>(j));
+      if (d < best) {
+        best = d;
+        best_j = j;
+      }
+    }
+    if (best_j < 0 || best > 50) continue;
+    const PointId q = t->points[best_j];
+    if (q == p) continue;
+    if (q != kNoId && map_.point(q)) {
+      map_.replacePoint(q, p);  // the loop side's point stays
+    } else {
+      map_.addObservation(p, tid, best_j);
+    }
+    ++fused;
+  }
+  return fused;
+}
+
+}  // namespace wayfinder::slam

@@ -1,0 +1,233 @@
+// Loop closing on a synthetic ring: a camera at 2 m from the centre of a round room looks
+// outward at landmarks on the wall (radius 5 m) and makes 36 keyframes, one every 10 deg, with
+// drift growing along the lap; keyframe 36 is back at the start. The wall's pattern repeats
+// every 120 deg (like identical doors), so keyframe 12 looks exactly like keyframe 0.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <opencv2/core.hpp>
+#include <random>
+#include <set>
+#include <wayfinder/core/so3.h>
+#include <wayfinder/slam/loop_closer.h>
+
+namespace wayfinder::slam {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr int kLap = 36;
+
+struct Ring {
+  std::vector<Eigen::Vector3d> landmarks;
+  std::vector<cv::Mat> descriptors;  // one per landmark, periodic over 120 deg
+  StereoIntrinsics K;
+
+  Ring() {
+    std::mt19937 rng(5);
+    std::uniform_real_distribution<double> ang(0, 2 * kPi / 3), z(-1.2, 1.2);
+    const int per_period = 1000;
+    std::vector<std::pair<double, double>> pattern;
+    std::vector<cv::Mat> pattern_desc;
+    for (int i = 0; i < per_period; ++i) {
+      pattern.emplace_back(ang(rng), z(rng));
+      cv::Mat d(1, 32, CV_8U);
+      for (int b = 0; b < 32; ++b) d.at<uint8_t>(0, b) = static_cast<uint8_t>(rng() & 0xff);
+      pattern_desc.push_back(d);
+    }
+    for (int period = 0; period < 3; ++period)
+      for (int i = 0; i < per_period; ++i) {
+        const double a = pattern[i].first + period * 2 * kPi / 3;
+        landmarks.emplace_back(5.0 * std::cos(a), 5.0 * std::sin(a), pattern[i].second);
+        descriptors.push_back(pattern_desc[i]);
+      }
+  }
+
+  static SE3 truePose(int i) {  // T_world_cam
+    const double th = i * 2 * kPi / kLap;
+    Eigen::Matrix3d R;
+    R.col(0) = Eigen::Vector3d(std::sin(th), -std::cos(th), 0);
+    R.col(1) = Eigen::Vector3d(0, 0, -1);
+    R.col(2) = Eigen::Vector3d(std::cos(th), std::sin(th), 0);
+    return SE3(SO3(Eigen::Quaterniond(R)), Eigen::Vector3d(2 * std::cos(th), 2 * std::sin(th), 0));
+  }
+
+  /// Drift of keyframe i's estimate: a slow yaw and a sideways creep (old world -> estimate).
+  static SE3 drift(int i) {
+    const double s = i / static_cast<double>(kLap);
+    return SE3(SO3::exp(Eigen::Vector3d(0, 0, 0.08 * s)), Eigen::Vector3d(0.3 * s, 0.25 * s, 0));
+  }
+
+  /// Adds keyframe i with the features it sees and points made from depth (in the drifted
+  /// estimate); features whose landmark was seen by keyframe `link` (and is in `lm_point`)
+  /// observe that point, as tracking would associate them.
+  KeyFrameId addKeyFrame(Map& map, int i, std::vector<PointId>* lm_point, bool link) const {
+    const SE3 T_world_cam = truePose(i);
+    const SE3 T_cam_world = T_world_cam.inverse();
+    KeyFrame kf;
+    kf.frame_index = i;
+    kf.t_ns = (i + 1) * 1000000000LL;
+    kf.T_cam_world = (drift(i) * T_world_cam).inverse();
+    std::vector<int> lm_of;
+    std::mt19937 rng(100 + i);
+    std::normal_distribution<double> px(0, 0.5);
+    for (size_t l = 0; l < landmarks.size(); ++l) {
+      const Eigen::Vector3d pc = T_cam_world * landmarks[l];
+      if (pc.z() < 0.5) continue;
+      const Eigen::Vector3d proj = projectStereo(K, pc);
+      if (proj.x() < 5 || proj.y() < 5 || proj.x() > K.width - 5 || proj.y() > K.height - 5)
+        continue;
+      cv::KeyPoint kp(static_cast<float>(proj.x() + px(rng)),
+                      static_cast<float>(proj.y() + px(rng)), 31.f);
+      kp.octave = 0;
+      kf.features.keypoints.push_back(kp);
+      kf.features.undist.emplace_back(kp.pt.x, kp.pt.y);
+      kf.features.depth.push_back(static_cast<float>(pc.z()));
+      kf.features.u_right.push_back(static_cast<float>(kp.pt.x - K.bf / pc.z()));
+      cv::Mat d = descriptors[l].clone();
+      d.at<uint8_t>(0, (i * 7 + static_cast<int>(l)) % 32) ^= 0x11;  // a little noise
+      kf.features.descriptors.push_back(d);
+      kf.features.dynamic.push_back(0);
+      lm_of.push_back(static_cast<int>(l));
+    }
+    kf.grid = vision::FeatureGrid(kf.features, K.width, K.height);
+    kf.points.assign(kf.features.size(), kNoId);
+    const KeyFrameId id = map.addKeyFrame(std::move(kf));
+    const SE3 T_world_est = map.keyFrame(id)->T_cam_world.inverse();
+    for (size_t f = 0; f < lm_of.size(); ++f) {
+      const int l = lm_of[f];
+      if (link && (*lm_point)[l] != kNoId && map.point((*lm_point)[l])) {
+        map.addObservation((*lm_point)[l], id, static_cast<int>(f));
+        continue;
+      }
+      const KeyFrame* k = map.keyFrame(id);
+      const double zd = k->features.depth[f];
+      const Eigen::Vector3d pc((k->features.undist[f].x() - K.cx) * zd / K.fx,
+                               (k->features.undist[f].y() - K.cy) * zd / K.fy, zd);
+      MapPoint mp;
+      mp.p_world = T_world_est * pc;
+      mp.first_kf = id;
+      const PointId pid = map.addPoint(std::move(mp));
+      map.addObservation(pid, id, static_cast<int>(f));
+      map.updatePointAppearance(pid, 1.2, 8);
+      (*lm_point)[l] = pid;
+    }
+    map.updateConnections(id);
+    return id;
+  }
+};
+
+/// Returns one fixed candidate for one keyframe.
+class FixedDetector : public LoopDetector {
+ public:
+  FixedDetector(KeyFrameId at, KeyFrameId candidate) : at_(at), candidate_(candidate) {}
+  std::vector<KeyFrameId> detect(const Map&, KeyFrameId kf) override {
+    if (kf == at_) return {candidate_};
+    return {};
+  }
+
+ private:
+  KeyFrameId at_, candidate_;
+};
+
+double rmsError(const Map& map, int n) {
+  double s = 0;
+  for (int i = 0; i < n; ++i) {
+    const SE3 est = map.keyFrame(i)->T_cam_world.inverse();
+    s += (est.translation() - Ring::truePose(i).translation()).squaredNorm();
+  }
+  return std::sqrt(s / n);
+}
+
+class LoopCloserTest : public ::testing::Test {
+ protected:
+  void build() {
+    // Each keyframe is linked only to the points of the previous one, as tracking would; so
+    // nothing ties the end of the lap to keyframe 0's points yet (the loop is unknown).
+    std::vector<PointId> lm_point(ring_.landmarks.size(), kNoId);
+    for (int i = 0; i <= kLap; ++i) {
+      std::vector<PointId> prev_only(ring_.landmarks.size(), kNoId);
+      if (i > 0) {
+        const KeyFrame* prev = map_.keyFrame(i - 1);
+        std::set<PointId> seen(prev->points.begin(), prev->points.end());
+        for (size_t l = 0; l < lm_point.size(); ++l)
+          if (seen.count(lm_point[l])) prev_only[l] = lm_point[l];
+      }
+      ring_.addKeyFrame(map_, i, &prev_only, i > 0);
+      for (size_t l = 0; l < lm_point.size(); ++l)
+        if (prev_only[l] != kNoId) lm_point[l] = prev_only[l];
+    }
+    last_ = kLap;
+  }
+  LoopCloser closer(KeyFrameId candidate) {
+    SlamParams params;
+    return LoopCloser(map_, params, ring_.K, std::vector<double>(8, 1.0),
+                      std::make_shared<FixedDetector>(last_, candidate));
+  }
+  Ring ring_;
+  Map map_;
+  KeyFrameId last_ = kNoId;
+};
+
+TEST_F(LoopCloserTest, TrueLoopIsClosedAndHalvesTheError) {
+  build();
+  const double before = rmsError(map_, kLap + 1);
+  const double end_before =
+      (map_.keyFrame(last_)->centre() - Ring::truePose(kLap).translation()).norm();
+  ASSERT_GT(end_before, 0.3);  // the drift is real
+  LoopCloser lc = closer(0);
+  ASSERT_TRUE(lc.process(last_));
+  const LoopStats st = lc.stats();
+  EXPECT_EQ(st.accepted, 1);
+  ASSERT_EQ(st.loops.size(), 1u);
+  EXPECT_EQ(st.loops[0].candidate, 0);
+  EXPECT_GE(st.loops[0].inliers, 100);
+  EXPECT_GT(st.loops[0].points_fused, 100);
+  EXPECT_NEAR(st.loops[0].correction_m, end_before, 0.1);
+  const double after = rmsError(map_, kLap + 1);
+  EXPECT_LT(after, 0.5 * before) << "before " << before << " after " << after;
+  const double end_after =
+      (map_.keyFrame(last_)->centre() - Ring::truePose(kLap).translation()).norm();
+  EXPECT_LT(end_after, 0.05);
+  // Fusion linked the two ends of the loop.
+  EXPECT_GT(map_.keyFrame(last_)->covisibility.count(0), 0u);
+}
+
+TEST_F(LoopCloserTest, CandidateThatLooksDifferentFailsVerification) {
+  build();
+  const SE3 before = map_.keyFrame(last_)->T_cam_world;
+  LoopCloser lc = closer(6);  // 60 deg away: nothing in common
+  EXPECT_FALSE(lc.process(last_));
+  const LoopStats st = lc.stats();
+  EXPECT_EQ(st.accepted, 0);
+  EXPECT_EQ(st.rejected_geometry, 1);
+  EXPECT_LT((map_.keyFrame(last_)->T_cam_world.translation() - before.translation()).norm(), 1e-12);
+}
+
+TEST_F(LoopCloserTest, RepeatedPlaceIsRejectedByTheCorrectionCheck) {
+  build();
+  {
+    auto lk = map_.lock();
+    // The geometry alone accepts the look-alike keyframe 120 deg away ...
+    const auto v = closer(12).verify(last_, 12);
+    EXPECT_TRUE(v.ok);
+  }
+  // ... but it would move the keyframe by 3.5 m and 120 deg after a path of 8 m.
+  LoopCloser lc = closer(12);
+  EXPECT_FALSE(lc.process(last_));
+  const LoopStats st = lc.stats();
+  EXPECT_EQ(st.accepted, 0);
+  EXPECT_EQ(st.rejected_correction, 1);
+}
+
+TEST(LoopCloserParamsTest, InvalidParamsAreNamed) {
+  LoopCloserParams p;
+  EXPECT_TRUE(p.validate().empty());
+  p.min_inliers = 3;
+  EXPECT_NE(p.validate().find("min_inliers"), std::string::npos);
+  SlamParams sp;
+  sp.loop.max_correction_deg = 0;
+  EXPECT_NE(sp.validate().find("max_correction_deg"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace wayfinder::slam
