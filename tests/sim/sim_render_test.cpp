@@ -183,3 +183,22 @@ TEST(SimRender, OrbFindsAtLeast500FeaturesOnTypicalFrames) {
   // "Typical": at least three quarters of the frames.
   EXPECT_GE(sorted[sorted.size() / 4], 500) << all;
 }
+
+TEST(SimRender, SceneSeedKeepsTheBuildingAndChangesTheRest) {
+  const wm::FloorPlan plan = loadBuilding("office");
+  const ws::PlannedPath path = ws::planPath(plan, *ws::findPreset("office_loop"), 1);
+  ws::SequenceParams first, again, other;
+  first.people = again.people = other.people = 0;
+  first.seed = 1;
+  again.seed = 2;
+  again.scene_seed = 1;  // the same building walked again
+  other.seed = 2;        // another building's textures
+  auto a = ws::SimWorld::make(plan, path, first);
+  auto b = ws::SimWorld::make(plan, path, again);
+  auto c = ws::SimWorld::make(plan, path, other);
+  const cv::Mat ca = a->render(3.0).color.clone();
+  const cv::Mat cb = b->render(3.0).color.clone();
+  const cv::Mat cc = c->render(3.0).color.clone();
+  EXPECT_EQ(cv::norm(ca, cb, cv::NORM_INF), 0.0);
+  EXPECT_GT(cv::norm(ca, cc, cv::NORM_L1) / static_cast<double>(ca.total()), 5.0);
+}
