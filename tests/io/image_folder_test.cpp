@@ -90,6 +90,9 @@ TEST(ImageFolder, TumFolderByRelativePath) {
   const ImageFolder f = ImageFolder::open(abs.filename().string());
   std::filesystem::current_path(cwd);
   ASSERT_GT(f.size(), 0u);
-  EXPECT_EQ(f.frames()[0].path.rfind(abs.string(), 0), 0u) << f.frames()[0].path;
+  // Compare canonical paths: the data directory may be reached through a symlink.
+  ASSERT_TRUE(std::filesystem::exists(f.frames()[0].path)) << f.frames()[0].path;
+  const std::string frame = std::filesystem::canonical(f.frames()[0].path).string();
+  EXPECT_EQ(frame.rfind(std::filesystem::canonical(abs).string() + "/", 0), 0u) << frame;
   EXPECT_EQ(f.load(0).cols, 640);
 }
