@@ -101,18 +101,6 @@ nav::PlanPose planar(const wayfinder::SE3& T_world_cam) {
 
 double round3(double v) { return std::round(v * 1000.0) / 1000.0; }
 
-// Median depth (m) of the valid pixels inside a box, 0 when none.
-double boxDepth(const cv::Mat& depth_m, const cv::Rect& box) {
-  const cv::Rect r = box & cv::Rect(0, 0, depth_m.cols, depth_m.rows);
-  std::vector<float> v;
-  for (int y = r.y; y < r.y + r.height; ++y)
-    for (int x = r.x; x < r.x + r.width; ++x)
-      if (const float d = depth_m.at<float>(y, x); d > 0 && std::isfinite(d)) v.push_back(d);
-  if (v.empty()) return 0.0;
-  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-  return v[v.size() / 2];
-}
-
 // The localization loop on a dataset: SLAM -> plan localizer (+ door signs) -> Kalman ->
 // instruction engine. Prints per-frame pose lines and sign readings; returns the end time.
 double runSlamLoop(const GuideOptions& o, const wmap::FloorPlan& plan, const nav::PlanPose& start,
@@ -174,12 +162,8 @@ double runSlamLoop(const GuideOptions& o, const wmap::FloorPlan& plan, const nav
     if (static_cast<int>(i) % o.sign_every == 0) {
       for (const auto& rd : reader.read(in.rgb)) {
         if (rd.text.empty()) continue;
-        std::optional<Eigen::Vector2d> body;
-        const double z = boxDepth(in.depth_m, rd.box);
-        if (z > 0) {
-          const Eigen::Vector2d c(rd.box.x + rd.box.width / 2.0, rd.box.y + rd.box.height / 2.0);
-          body = nav::bodyFromCamera(ds.camera().unproject(c, z));
-        }
+        const std::optional<Eigen::Vector2d> body =
+            nav::signInBody(in.depth_m, rd.box, ds.camera());
         const bool used = loc.observeDoor(rd.text, body);
         ++reads;
         used_reads += used;

@@ -14,6 +14,7 @@
 #include <wayfinder/io/tum_dataset.h>
 #include <wayfinder/map/floorplan.h>
 #include <opencv2/imgcodecs.hpp>
+#include <wayfinder/sim/buildings.h>
 #include <wayfinder/sim/preview.h>
 #include <wayfinder/sim/sequence.h>
 
@@ -22,25 +23,6 @@ namespace ws = wayfinder::sim;
 namespace wm = wayfinder::map;
 
 namespace {
-
-// A bundled building name or a path to a plan file.
-std::string findBuilding(const std::string& name) {
-  std::vector<fs::path> cands = {name, name + ".json",
-                                 fs::path("data/buildings") / (name + ".json")};
-  char exe[4096];
-  const ssize_t n = readlink("/proc/self/exe", exe, sizeof(exe) - 1);
-  if (n > 0) {
-    exe[n] = 0;
-    const fs::path d = fs::path(exe).parent_path();
-    for (const fs::path& up : {d / "..", d / "../..", d})
-      cands.push_back(up / "data/buildings" / (name + ".json"));
-  }
-  for (const auto& c : cands)
-    if (fs::is_regular_file(c)) return c.string();
-  throw wayfinder::InputError("building '" + name +
-                              "' not found (give a plan file or one of: office, library, station, "
-                              "corridor_repetitive)");
-}
 
 std::vector<std::string> splitList(const std::string& s) {
   std::vector<std::string> out;
@@ -111,7 +93,7 @@ void runRender(const RenderArgs& a) {
     preset.pitch_rad = a.pitch_deg * M_PI / 180;
   }
   if (a.out.empty()) throw wayfinder::InputError("give --out DIR");
-  const wm::FloorPlan plan = wm::loadFloorPlan(findBuilding(preset.building));
+  const wm::FloorPlan plan = wm::loadFloorPlan(ws::findBuilding(preset.building));
 
   ws::SequenceParams sp;
   sp.seed = a.seed;
@@ -161,7 +143,7 @@ void runRender(const RenderArgs& a) {
 }
 
 void runPlan(const std::string& name) {
-  const wm::FloorPlan plan = wm::loadFloorPlan(findBuilding(name));
+  const wm::FloorPlan plan = wm::loadFloorPlan(ws::findBuilding(name));
   std::printf(
       "%s: %zu floor(s), %zu destinations, %zu graph nodes, %zu edges (%s), %d component(s)\n",
       plan.name().c_str(), plan.floors().size(), plan.destinations().size(), plan.nodes().size(),

@@ -13,31 +13,13 @@
 #include <wayfinder/core/progress.h>
 #include <wayfinder/map/floorplan.h>
 #include <wayfinder/map/map_file.h>
+#include <wayfinder/sim/buildings.h>
 #include <wayfinder/sim/trial.h>
 
 namespace fs = std::filesystem;
 namespace ws = wayfinder::sim;
 
 namespace {
-
-// A bundled building name or a path to a plan file (as `sim render` finds them).
-std::string findBuilding(const std::string& name) {
-  std::vector<fs::path> cands = {name, name + ".json",
-                                 fs::path("data/buildings") / (name + ".json")};
-  char exe[4096];
-  const ssize_t n = readlink("/proc/self/exe", exe, sizeof(exe) - 1);
-  if (n > 0) {
-    exe[n] = 0;
-    const fs::path d = fs::path(exe).parent_path();
-    for (const fs::path& up : {d / "..", d / "../..", d})
-      cands.push_back(up / "data/buildings" / (name + ".json"));
-  }
-  for (const auto& c : cands)
-    if (fs::is_regular_file(c)) return c.string();
-  throw wayfinder::InputError("building '" + name +
-                              "' not found (give a plan file or one of: office, library, station, "
-                              "corridor_repetitive)");
-}
 
 struct TrialArgs {
   std::string building = "office", from, to, localize = "slam", trace, map;
@@ -64,7 +46,7 @@ ws::TrialParams params(const TrialArgs& a) {
 // The floor plan: from the map file when given (the one guidance would use), else the
 // bundled building's. The building is rendered from the same plan.
 wayfinder::map::FloorPlan loadPlan(const TrialArgs& a) {
-  if (a.map.empty()) return wayfinder::map::loadFloorPlan(findBuilding(a.building));
+  if (a.map.empty()) return wayfinder::map::loadFloorPlan(ws::findBuilding(a.building));
   const auto data = wayfinder::map::loadMap(a.map);
   if (data.floorplan_json.empty())
     throw wayfinder::InputError(a.map + ": holds no floor plan (build it with --floorplan)");

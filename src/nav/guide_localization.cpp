@@ -3,6 +3,7 @@
 #include <wayfinder/core/error.h>
 #include <algorithm>
 #include <cmath>
+#include <vector>
 
 namespace wayfinder::nav {
 
@@ -34,6 +35,19 @@ PlanPose planarFromSlam(const SE3& T_slamworld_cam) {
 }
 
 Eigen::Vector2d bodyFromCamera(const Eigen::Vector3d& p_cam) { return {p_cam.z(), -p_cam.x()}; }
+
+std::optional<Eigen::Vector2d> signInBody(const cv::Mat& depth_m, const cv::Rect& box,
+                                          const PinholeCamera& camera) {
+  const cv::Rect r = box & cv::Rect(0, 0, depth_m.cols, depth_m.rows);
+  std::vector<float> v;
+  for (int y = r.y; y < r.y + r.height; ++y)
+    for (int x = r.x; x < r.x + r.width; ++x)
+      if (const float d = depth_m.at<float>(y, x); d > 0 && std::isfinite(d)) v.push_back(d);
+  if (v.empty()) return std::nullopt;
+  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+  const Eigen::Vector2d c(box.x + box.width / 2.0, box.y + box.height / 2.0);
+  return bodyFromCamera(camera.unproject(c, v[v.size() / 2]));
+}
 
 GuideLocalization::GuideLocalization(const map::FloorPlan& plan, const PlanPose& start,
                                      const GuideLocalizationParams& params)

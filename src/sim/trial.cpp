@@ -31,18 +31,6 @@ double cpuSeconds() {
   return ts.tv_sec + 1e-9 * ts.tv_nsec;
 }
 
-// Median depth (m) of the valid pixels inside a box, 0 when none.
-double boxDepth(const cv::Mat& depth_m, const cv::Rect& box) {
-  const cv::Rect r = box & cv::Rect(0, 0, depth_m.cols, depth_m.rows);
-  std::vector<float> v;
-  for (int y = r.y; y < r.y + r.height; ++y)
-    for (int x = r.x; x < r.x + r.width; ++x)
-      if (const float d = depth_m.at<float>(y, x); d > 0 && std::isfinite(d)) v.push_back(d);
-  if (v.empty()) return 0.0;
-  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-  return v[v.size() / 2];
-}
-
 const map::Destination& findPlace(const map::FloorPlan& plan, const std::string& query) {
   if (const map::Destination* d = plan.findDestination(query)) return *d;
   throw InputError("trial: no place '" + query + "' in '" + plan.name() + "'");
@@ -214,13 +202,7 @@ TrialResult runTrial(const map::FloorPlan& plan, const TrialParams& params,
       if (k % params.sign_every == 0) {
         for (const auto& rd : reader->read(in.rgb)) {
           if (rd.text.empty()) continue;
-          std::optional<Eigen::Vector2d> body;
-          const double zc = boxDepth(in.depth_m, rd.box);
-          if (zc > 0) {
-            const Eigen::Vector2d c(rd.box.x + rd.box.width / 2.0, rd.box.y + rd.box.height / 2.0);
-            body = nav::bodyFromCamera(cam.unproject(c, zc));
-          }
-          loc.observeDoor(rd.text, body);
+          loc.observeDoor(rd.text, nav::signInBody(in.depth_m, rd.box, cam));
           ++res.ocr_reads;
           bool correct = false;
           for (auto& sg : signs)

@@ -3,6 +3,7 @@
 #include <wayfinder/core/error.h>
 #include <wayfinder/nav/guide_localization.h>
 #include <cmath>
+#include <limits>
 #include <numbers>
 #include <random>
 #include <set>
@@ -145,4 +146,21 @@ TEST(GuideLocalization, FarSignsAreIgnoredAndParamsValidated) {
   GuideLocalizationParams bad;
   bad.max_door_range_m = 0;
   EXPECT_THROW(GuideLocalization(office(), PlanPose{}, bad), InputError);
+}
+
+TEST(SignInBody, MedianValidDepthAtTheBoxCentre) {
+  PinholeCamera cam;
+  cam.distortion = {};
+  cv::Mat depth(480, 640, CV_32F, cv::Scalar(0));
+  const cv::Rect box(400, 200, 41, 21);  // centre (420.5, 210.5): right of the axis
+  depth(box).setTo(2.0f);
+  depth(cv::Rect(400, 200, 41, 5)).setTo(9.0f);  // a minority farther away
+  depth(cv::Rect(400, 205, 10, 3)).setTo(std::numeric_limits<float>::quiet_NaN());
+  const auto body = signInBody(depth, box, cam);
+  ASSERT_TRUE(body.has_value());
+  EXPECT_NEAR(body->x(), 2.0, 1e-9);                               // forward = depth
+  EXPECT_NEAR(body->y(), -(420.5 - cam.cx) / cam.fx * 2.0, 1e-9);  // right of the axis: y < 0
+  EXPECT_LT(body->y(), 0.0);
+  // No valid depth in the box (and a box partly outside the image): no position.
+  EXPECT_FALSE(signInBody(depth, cv::Rect(600, 400, 80, 120), cam).has_value());
 }

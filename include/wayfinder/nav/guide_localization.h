@@ -8,6 +8,8 @@
 /// Frames: plan (x east, y north, m); SLAM world = the first camera frame (x right, y down,
 /// z forward), whose floor plane is its x-z plane; body (x forward, y left). Angles rad CCW.
 
+#include <opencv2/core.hpp>
+#include <wayfinder/core/camera.h>
 #include <wayfinder/core/se3.h>
 #include <wayfinder/core/time.h>
 #include <wayfinder/map/floorplan.h>
@@ -37,6 +39,11 @@ struct GuideLocalizationParams {
 PlanPose planarFromSlam(const SE3& T_slamworld_cam);
 /// A sign seen by the camera at p_cam (camera frame, m) in the body frame (x forward, y left).
 Eigen::Vector2d bodyFromCamera(const Eigen::Vector3d& p_cam);
+/// Where a sign read inside `box` of the image lies in the body frame: the box centre
+/// unprojected at the median valid depth inside the box (depth_m: CV_32F metres, 0 or
+/// non-finite = no depth). Empty when the box holds no valid depth.
+std::optional<Eigen::Vector2d> signInBody(const cv::Mat& depth_m, const cv::Rect& box,
+                                          const PinholeCamera& camera);
 
 /// Runs the loop. Not thread-safe; feed in time order. The plan must outlive it.
 class GuideLocalization {
