@@ -316,9 +316,7 @@ int LocalMapper::fuse(KeyFrameId kf_id) {
       const double dist = (mp->p_world - C).norm();
       if (dist < 0.8 * mp->min_distance || dist > 1.2 * mp->max_distance) continue;
       if ((mp->p_world - C).dot(mp->normal) < 0.5 * dist) continue;
-      const int level =
-          std::clamp(static_cast<int>(std::ceil(std::log(mp->max_distance / dist) / std::log(sf))),
-                     0, levels - 1);
+      const int level = mp->predictLevel(dist, std::log(sf), levels);
       const double radius = 3.0 * std::pow(sf, level);
       int best = kFuseMaxDistance + 1, best_j = -1;
       for (int j : t->grid.inArea(t->features, proj.x(), proj.y(), radius, level - 1, level)) {

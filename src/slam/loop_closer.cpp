@@ -158,9 +158,7 @@ LoopCloser::Verification LoopCloser::verify(KeyFrameId kf_id, KeyFrameId cand_id
     if (proj.x() < 0 || proj.y() < 0 || proj.x() >= K_.width || proj.y() >= K_.height) continue;
     const double dist = (q->p_world - C).norm();
     if (dist < 0.8 * q->min_distance || dist > 1.2 * q->max_distance) continue;
-    const int level =
-        std::clamp(static_cast<int>(std::ceil(std::log(q->max_distance / dist) / std::log(sf))), 0,
-                   levels - 1);
+    const int level = q->predictLevel(dist, std::log(sf), levels);
     const double radius = lp.search_radius_px * std::pow(sf, level);
     int best = 257, second = 257, best_j = -1;
     for (int j : k->grid.inArea(k->features, proj.x(), proj.y(), radius, level - 1, level + 1)) {
@@ -389,9 +387,7 @@ int LoopCloser::fuseInto(KeyFrameId tid, const std::vector<PointId>& loop_points
     if (proj.x() < 0 || proj.y() < 0 || proj.x() >= K_.width || proj.y() >= K_.height) continue;
     const double dist = (mp->p_world - C).norm();
     if (dist < 0.8 * mp->min_distance || dist > 1.2 * mp->max_distance) continue;
-    const int level =
-        std::clamp(static_cast<int>(std::ceil(std::log(mp->max_distance / dist) / std::log(sf))), 0,
-                   levels - 1);
+    const int level = mp->predictLevel(dist, std::log(sf), levels);
     const double radius = 4.0 * std::pow(sf, level);
     int best = 257, best_j = -1;
     for (int j : t->grid.inArea(t->features, proj.x(), proj.y(), radius, level - 1, level + 1)) {

@@ -377,8 +377,7 @@ bool Tracker::trackLocalMap(Frame* f, int* matches) {
         if (dist < 0.8 * mp->min_distance || dist > 1.2 * mp->max_distance) continue;
         const double view_cos = po.dot(mp->normal) / dist;
         if (view_cos < 0.5) continue;
-        const int level = std::clamp(
-            static_cast<int>(std::ceil(std::log(mp->max_distance / dist) / log_sf)), 0, levels - 1);
+        const int level = mp->predictLevel(dist, log_sf, levels);
         ++mp->visible;
         double radius = (view_cos > 0.998 ? 2.5 : 4.0) * params_.tracker.local_map_window_px / 4.0 *
                         std::sqrt(level_sigma2_[level]);

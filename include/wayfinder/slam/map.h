@@ -4,6 +4,8 @@
 
 #include <Eigen/Core>
 #include <cstdint>
+#include <algorithm>
+#include <cmath>
 #include <map>
 #include <mutex>
 #include <opencv2/core/mat.hpp>
@@ -51,6 +53,12 @@ struct MapPoint {
   int visible = 1;                         ///< times predicted to be visible in a tracked frame
   int found = 1;                           ///< times matched as an inlier in a tracked frame
   double foundRatio() const { return static_cast<double>(found) / std::max(1, visible); }
+  /// Pyramid level at which the point should appear when seen from `dist` m (its scale
+  /// range, with log_scale_factor = log(pyramid scale factor)), clamped to [0, num_levels).
+  int predictLevel(double dist, double log_scale_factor, int num_levels) const {
+    const int l = static_cast<int>(std::ceil(std::log(max_distance / dist) / log_scale_factor));
+    return std::clamp(l, 0, num_levels - 1);
+  }
 };
 
 /// Keyframes and points by id.
