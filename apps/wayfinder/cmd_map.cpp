@@ -20,7 +20,7 @@ namespace {
 
 struct MapOptions {
   std::string dataset, out, vocab, floorplan, camera_yaml, info_path;
-  std::string loop = "on", dynamic = "off", traj_out;
+  std::string loop = "on", dynamic = "off", traj_out, reinit = "on";
   int64_t max_frames = -1;
   bool threaded = false;
   bool quiet = false;
@@ -46,9 +46,9 @@ std::optional<wayfinder::eval::AteResult> ateOf(const wayfinder::io::TumDataset&
 
 void printLoops(const char* label, const wayfinder::slam::LoopStats& l) {
   std::printf(
-      "%sloops: %d keyframes checked, %d consistent candidates, %d closed, %d rejected by "
-      "geometry, %d by the correction check\n",
-      label, l.keyframes_checked, l.candidates, l.accepted, l.rejected_geometry,
+      "%sloops: %d keyframes checked, %d consistent candidates, %d closed (%d between map "
+      "segments), %d rejected by geometry, %d by the correction check\n",
+      label, l.keyframes_checked, l.candidates, l.accepted, l.segments_merged, l.rejected_geometry,
       l.rejected_correction);
   for (const auto& e : l.loops)
     std::printf(
@@ -79,6 +79,10 @@ void addCommand_map(CLI::App& app) {
   cmd->add_option("--dynamic", o->dynamic, "Reject moving people: off | detect | geometry | both")
       ->capture_default_str();
   cmd->add_option("--trajectory", o->traj_out, "Write every frame's pose (TUM format)");
+  cmd->add_option("--reinit", o->reinit,
+                  "on: a loss in unmapped space starts a new map segment; off: stay lost until "
+                  "relocalization")
+      ->capture_default_str();
   cmd->add_flag("--quiet", o->quiet, "No progress");
 
   auto* info = cmd->add_subcommand("info", "Summarize a map file");
@@ -108,8 +112,11 @@ void addCommand_map(CLI::App& app) {
     if (!o->vocab.empty()) voc = wayfinder::place::Vocabulary::load(o->vocab);
     if (o->loop != "on" && o->loop != "off" && o->loop != "compare")
       throw wayfinder::InputError("map: --loop must be on, off or compare, not '" + o->loop + "'");
+    if (o->reinit != "on" && o->reinit != "off")
+      throw wayfinder::InputError("map: --reinit must be on or off, not '" + o->reinit + "'");
     wayfinder::map::MapBuildParams p;
     p.slam.threaded = o->threaded;
+    p.slam.tracker.reinit = o->reinit == "on";
     p.max_frames = o->max_frames;
     p.progress = !o->quiet;
     auto makeFilter = [&] {

@@ -40,6 +40,7 @@ struct SlamOptions {
   wayfinder::slam::SlamParams tuning;       // BA window, close depth: for parameter studies
   std::string dynamic = "both", debug_dir;  // crowd: dynamic-feature rejection
   std::string detector_model;               // crowd: adapted HOG SVM (`wayfinder crowd adapt`)
+  std::string reinit = "on";                // new map segment after a loss in unmapped space
 };
 
 nlohmann::json medians(const std::vector<double>& v) {
@@ -65,6 +66,8 @@ nlohmann::json statsJson(const wayfinder::slam::SlamRun& run) {
                       {"matches", r.matches},
                       {"inliers", r.inliers},
                       {"keyframe", r.keyframe},
+                      {"reinit", r.reinit},
+                      {"segment", r.segment},
                       {"total_ms", r.total_ms}});
   }
   const auto& m = s.mapper;
@@ -72,6 +75,10 @@ nlohmann::json statsJson(const wayfinder::slam::SlamRun& run) {
           {"frames_tracked", s.frames_tracked},
           {"frames_lost", s.frames_lost},
           {"state_changes", s.state_changes},
+          {"reinitializations", s.reinitializations},
+          {"relocalizations", s.relocalizations},
+          {"segments_in_map", s.segments_in_map},
+          {"longest_loss_frames", s.longest_loss},
           {"keyframes_made", s.keyframes_made},
           {"keyframes_in_map", s.keyframes_in_map},
           {"points_in_map", s.points_in_map},
@@ -106,7 +113,10 @@ nlohmann::json statsJson(const wayfinder::slam::SlamRun& run) {
 }
 
 wayfinder::slam::SlamParams makeParams(const SlamOptions& o) {
+  if (o.reinit != "on" && o.reinit != "off")
+    throw wayfinder::InputError("slam: --reinit must be on or off, not '" + o.reinit + "'");
   wayfinder::slam::SlamParams p = o.tuning;
+  p.tracker.reinit = o.reinit == "on";
   p.threaded = !o.sequential;
   p.orb.num_features = o.features;
   p.orb.baseline_fx = o.bf;
@@ -161,9 +171,11 @@ void runOnce(const SlamOptions& o) {
   std::vector<double> total;
   for (const auto& r : s.per_frame) total.push_back(r.total_ms);
   std::fprintf(stderr,
-               "wayfinder: slam: %d frames, %d tracked, %d lost, %d keyframes (%d in map), "
-               "%d points; tracking median %.1f ms/frame; wall %.2f s (%.1f ms/frame)\n",
-               s.frames, s.frames_tracked, s.frames_lost, s.keyframes_made, s.keyframes_in_map,
+               "wayfinder: slam: %d frames, %d tracked, %d lost (longest %d), %d relocalizations, "
+               "%d re-initializations (%d segments in map), %d keyframes (%d in map), %d points; "
+               "tracking median %.1f ms/frame; wall %.2f s (%.1f ms/frame)\n",
+               s.frames, s.frames_tracked, s.frames_lost, s.longest_loss, s.relocalizations,
+               s.reinitializations, s.segments_in_map, s.keyframes_made, s.keyframes_in_map,
                s.points_in_map, median(total), run.wall_s, 1000.0 * run.wall_s / s.frames);
 }
 
@@ -336,6 +348,10 @@ void addCommand_slam(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--close-depth", o->tuning.tracker.close_depth_m,
                   "points nearer than this are trusted for keyframe decisions, m")
+      ->capture_default_str();
+  cmd->add_option("--reinit", o->reinit,
+                  "on: a loss in unmapped space starts a new map segment after a few frames; "
+                  "off: stay lost until relocalization")
       ->capture_default_str();
   cmd->add_option("--dynamic", o->dynamic, "reject moving people: off | detect | geometry | both")
       ->capture_default_str();

@@ -23,7 +23,7 @@ namespace {
 
 struct TrialArgs {
   std::string building = "office", from, to, localize = "slam", trace, map;
-  int people = 5, n = 20, sign_every = 2;
+  int people = 5, n = 20, sign_every = 2, slam_restart_after = 0;
   uint64_t seed = 1;
   double fps = 10, max_time = 0, min_m = 8, max_m = 30, veer = 6, speed = 1.0;
   bool json = false, ignore = false, no_events = false;
@@ -37,6 +37,7 @@ ws::TrialParams params(const TrialArgs& a) {
   p.sign_every = a.sign_every;
   p.max_time_s = a.max_time;
   p.localize = a.localize;
+  p.slam_restart_after = a.slam_restart_after;
   p.walker.veer_deg = a.veer;
   p.walker.speed_mps = a.speed;
   p.walker.follow = !a.ignore;
@@ -58,14 +59,15 @@ void summaryLine(const ws::TrialResult& r) {
                "trial: %s %s -> %s (%s), seed %llu, %d people: %s, %.1f s, walked %.1f m "
                "(optimal %.1f m), %.2f m from the goal, %d instructions, %d replans, %d "
                "near-collisions, %d obstacle contacts; localization RMSE %.3f m (max %.3f m), "
-               "%d of %d frames lost; OCR %d reads (%d wrong), %d of %d number signs passed "
+               "%d of %d frames lost (%d SLAM re-initializations, %d relocalizations, %d "
+               "restarts); OCR %d reads (%d wrong), %d of %d number signs passed "
                "within 2 m read; %.1f s CPU, %.1f s wall\n",
                r.building.c_str(), r.from.c_str(), r.to.c_str(), r.destination.c_str(),
                static_cast<unsigned long long>(r.seed), r.people,
                r.success ? "SUCCESS" : (r.stopped ? "FAILED (stopped too far)" : "FAILED"),
                r.time_s, r.path_m, r.optimal_m, r.final_distance_m, r.instructions, r.replans,
                r.near_collisions, r.obstacle_collisions, r.locRmse(), r.loc_max_m, r.lost_frames,
-               r.frames, r.ocr_reads, r.ocr_wrong, r.signs_read, r.signs_passed, r.cpu_s, r.wall_s);
+               r.frames, r.slam_reinits, r.slam_relocalizations, r.slam_restarts, r.ocr_reads, r.ocr_wrong, r.signs_read, r.signs_passed, r.cpu_s, r.wall_s);
 }
 
 void runOne(const TrialArgs& a) {
@@ -166,6 +168,10 @@ void common(CLI::App* c, TrialArgs* a) {
       ->capture_default_str();
   c->add_option("--localize", a->localize,
                 "slam (rendered frames -> SLAM -> plan filter) or gt (true pose)")
+      ->capture_default_str();
+  c->add_option("--slam-restart-after", a->slam_restart_after,
+                 "start SLAM over after this many lost frames in a row (0: never; SLAM "
+                 "re-initializes a new map segment itself)")
       ->capture_default_str();
   c->add_option("--max-time", a->max_time, "give up after this, s (0: 2.5 x optimal + 30 s)");
   c->add_option("--veer", a->veer, "walker veer, deg (1 sigma)")->capture_default_str();

@@ -49,7 +49,7 @@ std::string TrialParams::validate() const {
   if (sign_every < 1) return "sign_every must be >= 1";
   if (max_time_s < 0) return "max_time_s must be >= 0";
   if (localize != "slam" && localize != "gt") return "localize must be slam or gt";
-  if (slam_restart_after < 1) return "slam_restart_after must be >= 1";
+  if (slam_restart_after < 0) return "slam_restart_after must be >= 0";
   if (start_yaw_sd_deg < 0) return "start_yaw_sd_deg must be >= 0";
   if (!(near_collision_m > 0) || !(sign_pass_m > 0)) return "distances must be > 0";
   if (!(eye_height_m > 0.3 && eye_height_m < 2.5)) return "eye_height_m must be in (0.3, 2.5)";
@@ -182,7 +182,7 @@ TrialResult runTrial(const map::FloorPlan& plan, const TrialParams& params,
       sensor.depthImage(fb, k).convertTo(in.depth_m, CV_32F, 1.0 / sp.depth_noise.depth_scale);
       slam::FrameResult r = slam->process(in);
       lost_in_row = r.tracked ? 0 : lost_in_row + 1;
-      if (lost_in_row >= params.slam_restart_after) {
+      if (params.slam_restart_after > 0 && lost_in_row >= params.slam_restart_after) {
         // Lost in unmapped space: start a new map from this frame and carry the plan pose
         // over (the SLAM frame changes, so the odometry restarts).
         slam->finish();
@@ -193,7 +193,16 @@ TrialResult runTrial(const map::FloorPlan& plan, const TrialParams& params,
         ++res.slam_restarts;
         lost_in_row = 0;
       }
-      if (r.tracked || !last_slam) last_slam = nav::planarFromSlam(r.T_cam_world.inverse());
+      res.slam_reinits += r.reinit;
+      res.slam_relocalizations += r.relocalized;
+      if (r.relocalized) {
+        // Found the map again: the SLAM pose may jump by the drift since (a new segment's
+        // frame is only a prediction), which is no motion of the walker.
+        loc.resetOdometry();
+        last_slam.reset();
+      }
+      if (r.tracked || r.reinit || !last_slam)
+        last_slam = nav::planarFromSlam(r.T_cam_world.inverse());
       res.lost_frames += !r.tracked;
       if (debug && !r.tracked)
         std::fprintf(stderr, "lost frame %d t %.2f: %d features %d matches %d inliers, yaw %.3f\n",
@@ -298,6 +307,8 @@ nlohmann::json toJson(const TrialResult& r) {
                    {"frames", r.frames},
                    {"lost_frames", r.lost_frames},
                    {"slam_restarts", r.slam_restarts},
+                   {"slam_reinits", r.slam_reinits},
+                   {"slam_relocalizations", r.slam_relocalizations},
                    {"loc_rmse_m", r3(r.locRmse())},
                    {"loc_max_m", r3(r.loc_max_m)},
                    {"localized_after_s", nullptr},

@@ -53,7 +53,7 @@ LocalBaReport localBundleAdjust(Map& map, KeyFrameId kf_id, const StereoIntrinsi
       std::array<double, 7> b;
       poseToBlock(k.T_cam_world, b.data());
       poses.push_back(b);
-      pose_fixed.push_back(fixed || k.id == map.originKeyFrame() ? 1 : 0);
+      pose_fixed.push_back(fixed || map.isAnchor(k.id) ? 1 : 0);
     };
     addPose(*kf, false);
     for (KeyFrameId n : kf->bestCovisible(params.ba_window))

@@ -75,6 +75,11 @@ KeyFrameId LocalMapper::insertKeyFrame(Frame* frame) {
   kf.points.assign(frame->features.size(), kNoId);
   kf.global_descriptor = frame->global_descriptor;
   kf.parent = frame->ref_kf;
+  kf.segment_start = frame->new_segment;
+  if (frame->new_segment)
+    kf.segment = map_.newSegment();
+  else if (const KeyFrame* parent = map_.keyFrame(frame->ref_kf))
+    kf.segment = parent->segment;
   const KeyFrameId id = map_.addKeyFrame(std::move(kf));
   const auto& f = frame->features;
   for (size_t i = 0; i < f.size(); ++i) {
@@ -383,7 +388,7 @@ int LocalMapper::cullKeyFrames(KeyFrameId kf_id) {
   int culled = 0;
   for (KeyFrameId nid : k->bestCovisible(-1)) {
     const KeyFrame* n = map_.keyFrame(nid);
-    if (!n || nid == map_.originKeyFrame()) continue;
+    if (!n || map_.isAnchor(nid)) continue;
     int total = 0, redundant = 0;
     for (size_t i = 0; i < n->points.size(); ++i) {
       const PointId p = n->points[i];

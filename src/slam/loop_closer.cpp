@@ -56,6 +56,9 @@ std::string LoopCloserParams::validate() const {
     os << "loop.max_correction_deg must be in (0, 180]; ";
   if (essential_min_weight < 1) os << "loop.essential_min_weight must be >= 1; ";
   if (!(loop_edge_weight > 0)) os << "loop.loop_edge_weight must be > 0; ";
+  if (!(segment_extra_m >= 0) || !(segment_extra_deg >= 0))
+    os << "loop.segment_extra_m and segment_extra_deg must be >= 0; ";
+  if (!(segment_link_weight > 0)) os << "loop.segment_link_weight must be > 0; ";
   if (pose_graph_iterations < 1) os << "loop.pose_graph_iterations must be >= 1; ";
   if (cooldown_keyframes < 0) os << "loop.cooldown_keyframes must be >= 0; ";
   return os.str();
@@ -224,9 +227,12 @@ bool LoopCloser::process(KeyFrameId kf) {
       const double dpos = (T_world_new.translation() - k->centre()).norm();
       const double drot = rotationDeg(k->T_cam_world.inverse(), T_world_new);
       const double path = pathLength(cand, kf);
-      if (dpos >
-              std::max(params_.loop.max_correction_m, params_.loop.max_correction_ratio * path) ||
-          drot > params_.loop.max_correction_deg) {
+      const bool across = k->segment != map_.keyFrame(cand)->segment;
+      const double extra_m = across ? params_.loop.segment_extra_m : 0.0;
+      const double extra_deg = across ? params_.loop.segment_extra_deg : 0.0;
+      if (dpos > extra_m + std::max(params_.loop.max_correction_m,
+                                    params_.loop.max_correction_ratio * path) ||
+          drot > extra_deg + params_.loop.max_correction_deg) {
         ++rejected_correction;
         continue;
       }
@@ -238,6 +244,7 @@ bool LoopCloser::process(KeyFrameId kf) {
       ev.correction_m = dpos;
       ev.correction_deg = drot;
       ev.path_m = path;
+      ev.merged_segments = across;
       break;
     }
     if (accepted != kNoId) {
@@ -258,6 +265,7 @@ bool LoopCloser::process(KeyFrameId kf) {
   if (accepted != kNoId) {
     ev.ms = ms;
     ++stats_.accepted;
+    stats_.segments_merged += ev.merged_segments;
     stats_.loops.push_back(ev);
   }
   return accepted != kNoId;
@@ -276,14 +284,29 @@ int LoopCloser::closeLoop(KeyFrameId kf_id, KeyFrameId cand_id, const Verificati
   current_side.insert(current_side.begin(), kf_id);
   const SE3 correction = T_world_kf_new * k->T_cam_world;  // old world -> new world near kf
   PoseGraph graph;
-  // Keyframes already tied to the loop side (and the fixed origin) keep their poses.
-  std::unordered_set<KeyFrameId> moved(current_side.begin(), current_side.end());
+  // Keyframes already tied to the loop side (and the fixed origin) keep their poses. A loop
+  // between two map segments moves the newer segment rigidly as the starting guess.
+  std::unordered_set<KeyFrameId> moved;
+  SE3 move = correction;
+  const int kf_segment = k->segment;
+  const int cand_segment = map_.keyFrame(cand_id)->segment;
+  if (kf_segment != cand_segment && cand_segment > kf_segment) {
+    move = correction.inverse();  // the candidate's segment joins the keyframe's
+    for (KeyFrameId id : ids)
+      if (map_.keyFrame(id)->segment == cand_segment) moved.insert(id);
+  } else {
+    moved.insert(current_side.begin(), current_side.end());
+    if (kf_segment != cand_segment)
+      for (KeyFrameId id : ids)
+        if (map_.keyFrame(id)->segment == kf_segment) moved.insert(id);
+    moved.erase(cand_id);
+    for (KeyFrameId id : map_.keyFrame(cand_id)->bestCovisible(lp.loop_neighbours))
+      moved.erase(id);
+  }
   moved.erase(map_.originKeyFrame());
-  moved.erase(cand_id);
-  for (KeyFrameId id : map_.keyFrame(cand_id)->bestCovisible(lp.loop_neighbours)) moved.erase(id);
   for (KeyFrameId id : ids) {
     const SE3 T_world_cam = old_T_cam_world[id].inverse();
-    graph.addNode(id, moved.count(id) ? correction * T_world_cam : T_world_cam,
+    graph.addNode(id, moved.count(id) ? move * T_world_cam : T_world_cam,
                   id == map_.originKeyFrame());
   }
   auto relative = [&](KeyFrameId a, KeyFrameId b) {
@@ -298,7 +321,8 @@ int LoopCloser::closeLoop(KeyFrameId kf_id, KeyFrameId cand_id, const Verificati
     const KeyFrame* kk = map_.keyFrame(id);
     if (kk->parent != kNoId && old_T_cam_world.count(kk->parent) &&
         added.insert({std::min(id, kk->parent), std::max(id, kk->parent)}).second)
-      addEdge(kk->parent, id, relative(kk->parent, id), 1.0);
+      addEdge(kk->parent, id, relative(kk->parent, id),
+              kk->segment_start ? lp.segment_link_weight : 1.0);
     for (const auto& [nb, w] : kk->covisibility)
       if (w >= lp.essential_min_weight && added.insert({std::min(id, nb), std::max(id, nb)}).second)
         addEdge(std::min(id, nb), std::max(id, nb), relative(std::min(id, nb), std::max(id, nb)),
@@ -317,6 +341,12 @@ int LoopCloser::closeLoop(KeyFrameId kf_id, KeyFrameId cand_id, const Verificati
   pgp.max_iterations = lp.pose_graph_iterations;
   graph.optimize(pgp);
   for (KeyFrameId id : ids) map_.keyFrame(id)->T_cam_world = graph.pose(id).inverse();
+  if (kf_segment != cand_segment) {
+    // One segment from now on: the older id stays.
+    const int from = std::max(kf_segment, cand_segment), to = std::min(kf_segment, cand_segment);
+    for (KeyFrameId id : ids)
+      if (KeyFrame* kk = map_.keyFrame(id); kk->segment == from) kk->segment = to;
+  }
   // Points move with the keyframe that made them (or any that sees them).
   for (const auto& [pid, p] : map_.points()) {
     (void)p;

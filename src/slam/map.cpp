@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <unordered_set>
 #include <wayfinder/core/error.h>
 
 namespace wayfinder::slam {
@@ -29,6 +30,18 @@ KeyFrameId Map::addKeyFrame(KeyFrame kf) {
   const KeyFrameId id = kf.id;
   keyframes_.emplace(id, std::move(kf));
   return id;
+}
+
+bool Map::isAnchor(KeyFrameId id) const {
+  if (id == origin_kf_) return true;
+  const KeyFrame* k = keyFrame(id);
+  return k && k->segment_start;
+}
+
+int Map::numSegments() const {
+  std::unordered_set<int> s;
+  for (const auto& [id, k] : keyframes_) s.insert(k.segment);
+  return static_cast<int>(s.size());
 }
 
 PointId Map::addPoint(MapPoint p) {
@@ -104,7 +117,7 @@ void Map::replacePoint(PointId old_p, PointId new_p) {
 
 void Map::eraseKeyFrame(KeyFrameId id) {
   KeyFrame* k = keyFrame(id);
-  if (!k || id == origin_kf_) return;
+  if (!k || isAnchor(id)) return;
   // Remember the pose relative to the parent (or any neighbour, or the origin).
   KeyFrameId parent = k->parent;
   if (!keyFrame(parent) || parent == id) {

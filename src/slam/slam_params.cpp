@@ -27,6 +27,10 @@ std::string TrackerParams::validate() const {
   if (keyframe_max_frames < 1) os << "tracker.keyframe_max_frames must be >= 1; ";
   if (!(keyframe_ref_ratio > 0 && keyframe_ref_ratio <= 1))
     os << "tracker.keyframe_ref_ratio must be in (0, 1]; ";
+  if (reinit_after_frames < 1) os << "tracker.reinit_after_frames must be >= 1; ";
+  if (!(reinit_after_s >= 0)) os << "tracker.reinit_after_s must be >= 0; ";
+  if (min_reinit_points < 10) os << "tracker.min_reinit_points must be >= 10; ";
+  if (!(max_predict_s >= 0)) os << "tracker.max_predict_s must be >= 0; ";
   os << pose.validate();
   return os.str();
 }

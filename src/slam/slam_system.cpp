@@ -91,7 +91,12 @@ SlamStats SlamSystem::stats() const {
   SlamStats s;
   s.per_frame = results_;
   s.frames = static_cast<int>(results_.size());
+  int lost_run = 0;
   for (const auto& r : results_) {
+    lost_run = r.tracked ? 0 : lost_run + 1;
+    s.longest_loss = std::max(s.longest_loss, lost_run);
+    s.reinitializations += r.reinit;
+    s.relocalizations += r.relocalized;
     s.frames_tracked += r.tracked;
     s.keyframes_made += r.keyframe;
     s.mean_features += r.features;
@@ -110,6 +115,7 @@ SlamStats SlamSystem::stats() const {
   auto lk = map_.lock();
   s.keyframes_in_map = static_cast<int>(map_.numKeyFrames());
   s.points_in_map = static_cast<int>(map_.numPoints());
+  s.segments_in_map = map_.numSegments();
   return s;
 }
 

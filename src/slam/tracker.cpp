@@ -106,17 +106,15 @@ FrameResult Tracker::track(const FrameInput& in) {
   r.extract_ms = msSince(t_start);
 
   if (state_ == TrackingState::kNotInitialized) {
-    int with_depth = 0;
-    for (size_t i = 0; i < f.features.size(); ++i)
-      if (f.features.depth[i] > 0 && !f.features.dynamic[i]) ++with_depth;
     f.T_cam_world = SE3();
-    if (with_depth >= params_.tracker.min_init_points) {
+    if (depthFeatures(f) >= params_.tracker.min_init_points) {
       const auto t0 = Clock::now();
       const KeyFrameId kf = mapper_.insertKeyFrame(&f);
       mapper_.enqueue(kf);
       r.keyframe_ms = msSince(t0);
       f.ref_kf = ref_kf_ = kf;
       last_kf_index_ = f.index;
+      segment_keyframes_ = 1;
       r.tracked = r.keyframe = true;
       r.inliers = f.numInliers();
       setState(TrackingState::kOk, f,
@@ -157,6 +155,7 @@ FrameResult Tracker::track(const FrameInput& in) {
     r.local_map_ms = msSince(t0);
     r.matches = matches;
     if (ok) {
+      r.relocalized = was_lost;
       if (was_lost) {
         probation_left_ = params_.tracker.reloc_probation_frames;
         setState(TrackingState::kRelocalizing, f,
@@ -174,16 +173,13 @@ FrameResult Tracker::track(const FrameInput& in) {
         const KeyFrameId kf = mapper_.insertKeyFrame(&f);
         f.ref_kf = ref_kf_ = kf;
         last_kf_index_ = f.index;
+        ++segment_keyframes_;
         mapper_.enqueue(kf);
         r.keyframe = true;
         r.keyframe_ms = msSince(tk);
       }
     } else {
-      if (!was_lost) setState(TrackingState::kLost, f, why);
-      has_velocity_ = false;
-      f.resetMatches();
-      f.T_cam_world = has_last_ ? last_.T_cam_world : SE3();
-      f.ref_kf = has_last_ ? last_.ref_kf : ref_kf_;
+      handleLoss(&f, &r, was_lost, why);
     }
   }
   if (f.ref_kf == kNoId) f.ref_kf = ref_kf_;
@@ -191,17 +187,80 @@ FrameResult Tracker::track(const FrameInput& in) {
     auto lk = map_.lock();
     const auto ref_pose = map_.keyFramePose(f.ref_kf);
     last_kf_pose_ = ref_pose ? *ref_pose : SE3();
+    if (const KeyFrame* rk = map_.keyFrame(f.ref_kf)) r.segment = rk->segment;
   }
   r.state = state_;
   r.T_cam_world = f.T_cam_world;
   r.ref_kf = f.ref_kf;
   r.T_cam_ref = f.T_cam_world * last_kf_pose_.inverse();
-  last_tracked_ = r.tracked;
+  last_tracked_ = r.tracked || r.reinit;  // the pose is tied to the map
   last_ = std::move(f);
   has_last_ = true;
   r.total_ms = msSince(t_start);
   r.total_cpu_ms = threadCpuMs() - cpu_start;
   return r;
+}
+
+int Tracker::depthFeatures(const Frame& f) const {
+  int n = 0;
+  for (size_t i = 0; i < f.features.size(); ++i)
+    if (f.features.depth[i] > 0 && !f.features.dynamic[i]) ++n;
+  return n;
+}
+
+void Tracker::handleLoss(Frame* f, FrameResult* r, bool was_lost, const std::string& why) {
+  const TrackerParams& tp = params_.tracker;
+  if (!was_lost) {
+    setState(TrackingState::kLost, *f, why);
+    lost_frames_ = 0;
+    mappable_lost_ = 0;
+    has_predict_velocity_ = has_velocity_;
+    predict_velocity_ = velocity_;
+    predict_until_ns_ = f->t_ns + secondsToNs(tp.max_predict_s);
+  }
+  ++lost_frames_;
+  has_velocity_ = false;
+  f->resetMatches();
+  // The constant-velocity prediction from the last tracked motion, for a while.
+  f->T_cam_world = has_last_ ? last_.T_cam_world : SE3();
+  if (has_predict_velocity_ && f->t_ns <= predict_until_ns_)
+    f->T_cam_world = predict_velocity_ * f->T_cam_world;
+  f->ref_kf = has_last_ ? last_.ref_kf : ref_kf_;
+  if (!tp.reinit) return;
+  // Relocalization has its chance on frames that could start a map (a covered lens does not
+  // count); then a new segment starts here. 1 ms slack: frame times are rounded to ns.
+  const int with_depth = depthFeatures(*f);
+  if (with_depth < tp.min_reinit_points) return;
+  if (mappable_lost_++ == 0) mappable_t_ns_ = f->t_ns;
+  const bool waited = mappable_lost_ >= tp.reinit_after_frames ||
+                      f->t_ns - mappable_t_ns_ >= secondsToNs(tp.reinit_after_s) - 1000000;
+  if (!waited) return;
+  const auto t0 = Clock::now();
+  f->new_segment = true;  // parent: the keyframe tracking was last relative to
+  const KeyFrameId kf = mapper_.insertKeyFrame(f);
+  f->new_segment = false;
+  f->ref_kf = ref_kf_ = kf;
+  last_kf_index_ = f->index;
+  segment_keyframes_ = 1;
+  mapper_.enqueue(kf);
+  r->keyframe_ms = msSince(t0);
+  r->keyframe = r->reinit = true;
+  r->inliers = f->numInliers();
+  ++reinits_;
+  // The motion before the loss goes on (e.g. through a turn).
+  has_velocity_ = has_predict_velocity_;
+  velocity_ = predict_velocity_;
+  int segment = 0;
+  {
+    auto lk = map_.lock();
+    if (const KeyFrame* k = map_.keyFrame(kf)) segment = k->segment;
+  }
+  std::ostringstream os;
+  os << "re-initialized after " << lost_frames_ << " lost frames (" << mappable_lost_
+     << " with depth to map): new map segment " << segment
+     << " with " << r->inliers << " points from depth (" << with_depth
+     << " keypoints with depth) at the predicted pose";
+  setState(TrackingState::kOk, *f, os.str());
 }
 
 int Tracker::searchLastFrame(Frame* f, double window) {
@@ -429,8 +488,10 @@ bool Tracker::needKeyFrame(const Frame& f) const {
   const int max_frames = params_.tracker.keyframe_max_frames;
   if (f.index - last_reloc_index_ < max_frames && nkf > max_frames) return false;
   int ref_tracked = 0;
+  // A young map (or segment) has few points seen twice yet.
+  const bool young = nkf <= 2 || segment_keyframes_ <= 2;
   if (const KeyFrame* rk = map_.keyFrame(ref_kf_)) {
-    const int min_obs = nkf <= 2 ? 2 : 3;
+    const int min_obs = young ? 2 : 3;
     for (PointId p : rk->points)
       if (p != kNoId && map_.observationWeight(p) >= min_obs) ++ref_tracked;
   }
@@ -445,7 +506,7 @@ bool Tracker::needKeyFrame(const Frame& f) const {
   }
   const bool need_close = tracked_close < params_.tracker.keyframe_close_tracked &&
                           untracked_close > params_.tracker.keyframe_close_untracked;
-  const double ratio = nkf < 2 ? 0.4 : params_.tracker.keyframe_ref_ratio;
+  const double ratio = nkf < 2 || segment_keyframes_ < 2 ? 0.4 : params_.tracker.keyframe_ref_ratio;
   const int inliers = f.numInliers();
   const bool c1a = f.index - last_kf_index_ >= max_frames;
   const bool c1b = mapper_.idle();

@@ -34,7 +34,9 @@ struct TrialParams {
   /// Where the engine's pose comes from: "slam" (rendered frames through the localization
   /// loop) or "gt" (the walker's true pose: isolates guidance from localization).
   std::string localize = "slam";
-  int slam_restart_after = 3;     ///< SLAM lost this many frames in a row: start a new map
+  /// SLAM lost this many frames in a row: start a new SLAM system (the old workaround).
+  /// 0: never; SLAM re-initializes a new map segment itself (slam::TrackerParams::reinit).
+  int slam_restart_after = 0;
   double start_yaw_sd_deg = 5.0;  ///< walker's initial facing error vs the route, deg
   double near_collision_m = 0.5;  ///< a person this close (centre to centre) counts, m
   double sign_pass_m = 2.0;       ///< number signs passed within this are scored for OCR, m
@@ -71,7 +73,9 @@ struct TrialResult {
   int near_collisions = 0;      ///< people within near_collision_m (once per encounter)
   int obstacle_collisions = 0;  ///< cane contacts with obstacles (once per encounter)
   int frames = 0, lost_frames = 0;
-  int slam_restarts = 0;  ///< new SLAM maps started after losses
+  int slam_restarts = 0;  ///< new SLAM systems started after losses (slam_restart_after)
+  int slam_reinits = 0;   ///< new map segments SLAM started itself after losses
+  int slam_relocalizations = 0;  ///< losses SLAM ended by finding its map again
   double loc_sq_sum = 0;  ///< sum of squared position errors of the engine's pose, m^2
   int loc_n = 0;          ///< frames in loc_sq_sum
   double loc_max_m = 0;

@@ -31,6 +31,7 @@ struct Frame {
   std::vector<uint8_t> outlier;  ///< per keypoint: rejected by pose optimization
   cv::Mat global_descriptor;     ///< appearance descriptor (see Relocalizer)
   KeyFrameId ref_kf = kNoId;     ///< reference keyframe (most shared points)
+  bool new_segment = false;      ///< its keyframe starts a new map segment (re-initialization)
 
   /// Number of keypoints with a map point that is not an outlier.
   int numInliers() const;

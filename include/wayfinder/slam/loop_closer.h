@@ -42,6 +42,7 @@ struct LoopEvent {
   double correction_deg = 0;     ///< how far it turned, deg
   double path_m = 0;             ///< path length between candidate and keyframe, m
   int points_fused = 0;          ///< duplicated points merged or observations added
+  bool merged_segments = false;  ///< the loop joined two map segments (the newer was moved)
   double ms = 0;                 ///< verification + closing + BA, wall clock
 };
 
@@ -52,6 +53,7 @@ struct LoopStats {
   int rejected_geometry = 0;      ///< too few matches or inliers
   int rejected_correction = 0;    ///< geometry held but the correction was implausibly large
   int accepted = 0;               ///< loops closed
+  int segments_merged = 0;        ///< of them, loops between two map segments
   std::vector<LoopEvent> loops;   ///< in order
   std::vector<double> detect_ms;  ///< per keyframe checked, wall clock
 };

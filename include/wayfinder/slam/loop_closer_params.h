@@ -23,6 +23,12 @@ struct LoopCloserParams {
   double max_correction_deg = 30.0;     ///< largest accepted rotation correction, deg
   int essential_min_weight = 100;       ///< covisibility edges kept in the pose graph (points)
   double loop_edge_weight = 10.0;       ///< information of a loop edge relative to odometry
+  /// Between two map segments (slam/map.h) the newer one's pose is a prediction across the
+  /// loss, so a loop between them may correct this much more, and the link from a segment's
+  /// first keyframe to its parent (the predicted motion) has this weight in the pose graph.
+  double segment_extra_m = 1.0;
+  double segment_extra_deg = 30.0;
+  double segment_link_weight = 0.01;
   int pose_graph_iterations = 50;       ///< Levenberg-Marquardt iterations
   int cooldown_keyframes = 5;           ///< keyframes after a closed loop with no detection
   bool local_ba = true;                 ///< local BA around the keyframe after closing

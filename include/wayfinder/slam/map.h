@@ -35,6 +35,12 @@ struct KeyFrame {
   cv::Mat global_descriptor;               ///< appearance descriptor for relocalization (CV_32F)
   std::map<KeyFrameId, int> covisibility;  ///< neighbour -> number of shared points
   KeyFrameId parent = kNoId;               ///< spanning-tree parent (strongest older neighbour)
+  /// Map segment: 0 from the first frame; a new one each time tracking re-initializes after
+  /// a loss in unmapped space (its first keyframe is placed at the predicted pose, and its
+  /// parent is the keyframe tracking was last relative to). A loop between two segments
+  /// merges them (the newer takes the older's id).
+  int segment = 0;
+  bool segment_start = false;  ///< the first keyframe of a re-initialized segment
   /// Neighbours ordered by decreasing weight, at most n (n < 0: all).
   std::vector<KeyFrameId> bestCovisible(int n, int min_weight = 0) const;
   Eigen::Vector3d centre() const { return T_cam_world.inverse().translation(); }
@@ -111,6 +117,13 @@ class Map {
   size_t numPoints() const { return points_.size(); }
   /// The first keyframe (fixed gauge), or kNoId.
   KeyFrameId originKeyFrame() const { return origin_kf_; }
+  /// The origin or the first keyframe of a segment: held fixed by local BA (the gauge of
+  /// its segment) and never culled.
+  bool isAnchor(KeyFrameId id) const;
+  /// A new segment id (1, 2, ...).
+  int newSegment() { return ++last_segment_; }
+  /// Distinct segments among the keyframes now in the map.
+  int numSegments() const;
   const std::unordered_map<PointId, MapPoint>& points() const { return points_; }
 
  private:
@@ -125,6 +138,7 @@ class Map {
   KeyFrameId next_kf_ = 0;
   PointId next_point_ = 0;
   KeyFrameId origin_kf_ = kNoId;
+  int last_segment_ = 0;
 };
 
 }  // namespace wayfinder::slam

@@ -33,6 +33,18 @@ struct TrackerParams {
   double keyframe_ref_ratio = 0.75;   ///< new keyframe when inliers < ratio * reference's points
   int keyframe_close_tracked = 100;   ///< ... or fewer tracked close points than this
   int keyframe_close_untracked = 70;  ///< ... while this many close ones are untracked
+  /// Re-initialization after a loss in unmapped space: when relocalization has failed on
+  /// reinit_after_frames lost frames with at least min_reinit_points non-dynamic keypoints
+  /// with depth, or for reinit_after_s seconds since the first of them (whichever comes
+  /// first), such a frame starts a new map segment at the predicted pose.
+  /// reinit = false: stay lost until relocalization.
+  bool reinit = true;
+  int reinit_after_frames = 5;
+  double reinit_after_s = 0.3;
+  int min_reinit_points = 200;
+  /// Lost frames get the constant-velocity prediction from the last tracked motion for at
+  /// most this long after the loss, then the pose holds, s.
+  double max_predict_s = 1.0;
   PoseOptimizerParams pose;
   /// Empty when valid; otherwise what is wrong.
   std::string validate() const;

@@ -37,6 +37,9 @@ struct FrameResult {
   int matches = 0;          ///< map-point matches before the final optimization
   int inliers = 0;          ///< after it
   bool keyframe = false;    ///< a keyframe was made from this frame
+  bool relocalized = false;  ///< found again in the map after a loss (the pose may jump)
+  bool reinit = false;       ///< a new map segment started here (pose predicted, not tracked)
+  int segment = 0;           ///< map segment of the reference keyframe
   double extract_ms = 0;    ///< ORB extraction
   double motion_ms = 0;     ///< prediction / reference / relocalization stage
   double local_map_ms = 0;  ///< local-map projection and optimization
@@ -54,6 +57,8 @@ class Tracker {
   /// Tracks one frame; inserts keyframes into the mapper as needed.
   FrameResult track(const FrameInput& input);
   TrackingState state() const { return state_; }
+  /// New map segments started after losses in unmapped space.
+  int reinitializations() const { return reinits_; }
   const vision::OrbExtractor& extractor() const { return extractor_; }
   /// Stereo-like intrinsics used by every residual.
   const StereoIntrinsics& intrinsics() const { return K_; }
@@ -65,6 +70,9 @@ class Tracker {
   bool trackLocalMap(Frame* f, int* matches);
   int optimizeAndDiscard(Frame* f);
   bool needKeyFrame(const Frame& f) const;
+  int depthFeatures(const Frame& f) const;
+  /// Lost frame: predicted pose; after the relocalization window, a new segment.
+  void handleLoss(Frame* f, FrameResult* r, bool was_lost, const std::string& why);
   void setState(TrackingState s, const Frame& f, const std::string& why);
 
   Map& map_;
@@ -90,6 +98,15 @@ class Tracker {
   int64_t last_kf_index_ = -1;  ///< frame index of the last keyframe
   int64_t last_reloc_index_ = -1000;
   int probation_left_ = 0;
+  int segment_keyframes_ = 0;  ///< keyframes made since the last (re-)initialization
+  // While lost:
+  int lost_frames_ = 0;    ///< lost frames so far, this one included
+  int mappable_lost_ = 0;  ///< of them, with min_reinit_points keypoints with depth
+  TimeNs mappable_t_ns_ = 0;  ///< time of the first of those
+  TimeNs predict_until_ns_ = 0;
+  bool has_predict_velocity_ = false;
+  SE3 predict_velocity_;  ///< velocity_ when tracking was lost
+  int reinits_ = 0;
 };
 
 }  // namespace wayfinder::slam
