@@ -60,13 +60,15 @@ struct Ring {
   /// Adds keyframe i with the features it sees and points made from depth (in the drifted
   /// estimate); features whose landmark was seen by keyframe `link` (and is in `lm_point`)
   /// observe that point, as tracking would associate them.
-  KeyFrameId addKeyFrame(Map& map, int i, std::vector<PointId>* lm_point, bool link) const {
+  /// `jump` moves the estimate further (a re-initialized segment's prediction error).
+  KeyFrameId addKeyFrame(Map& map, int i, std::vector<PointId>* lm_point, bool link,
+                         const SE3& jump = SE3()) const {
     const SE3 T_world_cam = truePose(i);
     const SE3 T_cam_world = T_world_cam.inverse();
     KeyFrame kf;
     kf.frame_index = i;
     kf.t_ns = (i + 1) * 1000000000LL;
-    kf.T_cam_world = (drift(i) * T_world_cam).inverse();
+    kf.T_cam_world = (jump * drift(i) * T_world_cam).inverse();
     std::vector<int> lm_of;
     std::mt19937 rng(100 + i);
     std::normal_distribution<double> px(0, 0.5);
@@ -140,11 +142,33 @@ double rmsError(const Map& map, int n) {
 
 class LoopCloserTest : public ::testing::Test {
  protected:
-  void build() {
+  /// With segment_from > 0, tracking is lost before keyframe segment_from: it starts map
+  /// segment 1 (no shared points, its parent the previous keyframe) with its pose off by
+  /// `jump` (a 40 deg turn about the ring's centre), and the rest of the lap follows it.
+  void build(int segment_from = -1, const SE3& jump = SE3()) {
     // Each keyframe is linked only to the points of the previous one, as tracking would; so
     // nothing ties the end of the lap to keyframe 0's points yet (the loop is unknown).
     std::vector<PointId> lm_point(ring_.landmarks.size(), kNoId);
     for (int i = 0; i <= kLap; ++i) {
+      if (segment_from > 0 && i >= segment_from) {
+        std::vector<PointId> prev_only(ring_.landmarks.size(), kNoId);
+        if (i > segment_from) {
+          const KeyFrame* prev = map_.keyFrame(i - 1);
+          std::set<PointId> seen(prev->points.begin(), prev->points.end());
+          for (size_t l = 0; l < lm_point.size(); ++l)
+            if (seen.count(lm_point[l])) prev_only[l] = lm_point[l];
+        }
+        const KeyFrameId id = ring_.addKeyFrame(map_, i, &prev_only, i > segment_from, jump);
+        KeyFrame* k = map_.keyFrame(id);
+        k->segment = 1;
+        if (i == segment_from) {
+          k->segment_start = true;
+          k->parent = i - 1;
+        }
+        for (size_t l = 0; l < lm_point.size(); ++l)
+          if (prev_only[l] != kNoId) lm_point[l] = prev_only[l];
+        continue;
+      }
       std::vector<PointId> prev_only(ring_.landmarks.size(), kNoId);
       if (i > 0) {
         const KeyFrame* prev = map_.keyFrame(i - 1);
@@ -217,6 +241,41 @@ TEST_F(LoopCloserTest, RepeatedPlaceIsRejectedByTheCorrectionCheck) {
   const LoopStats st = lc.stats();
   EXPECT_EQ(st.accepted, 0);
   EXPECT_EQ(st.rejected_correction, 1);
+}
+
+TEST_F(LoopCloserTest, LoopBetweenSegmentsMovesTheNewSegmentAndMergesIt) {
+  const SE3 jump(SO3::exp(Eigen::Vector3d(0, 0, 40.0 * kPi / 180.0)), Eigen::Vector3d::Zero());
+  build(20, jump);
+  EXPECT_EQ(map_.numSegments(), 2);
+  EXPECT_TRUE(map_.isAnchor(20));
+  const double before = rmsError(map_, kLap + 1);
+  ASSERT_GT(before, 0.8);
+  LoopCloser lc = closer(0);
+  ASSERT_TRUE(lc.process(last_));
+  const LoopStats st = lc.stats();
+  EXPECT_EQ(st.accepted, 1);
+  EXPECT_EQ(st.segments_merged, 1);
+  ASSERT_EQ(st.loops.size(), 1u);
+  EXPECT_TRUE(st.loops[0].merged_segments);
+  EXPECT_GT(st.loops[0].correction_deg, 35.0);  // beyond the 30 deg allowed within a segment
+  EXPECT_EQ(map_.numSegments(), 1);
+  // The new segment moved as a whole (its weak link to the old one gave way): every keyframe
+  // is back within the ordinary drift, the old segment barely changed.
+  const double after = rmsError(map_, kLap + 1);
+  EXPECT_LT(after, 0.25 * before) << "before " << before << " after " << after;
+  EXPECT_LT((map_.keyFrame(last_)->centre() - Ring::truePose(kLap).translation()).norm(), 0.05);
+  for (int i = 20; i <= kLap; ++i)
+    EXPECT_LT((map_.keyFrame(i)->centre() - Ring::truePose(i).translation()).norm(), 0.4) << i;
+}
+
+TEST_F(LoopCloserTest, LoopBetweenSegmentsStillHasACorrectionBound) {
+  // A 90 deg error is more than a prediction across a loss explains (30 + 30 deg).
+  const SE3 jump(SO3::exp(Eigen::Vector3d(0, 0, 90.0 * kPi / 180.0)), Eigen::Vector3d::Zero());
+  build(20, jump);
+  LoopCloser lc = closer(0);
+  EXPECT_FALSE(lc.process(last_));
+  EXPECT_EQ(lc.stats().rejected_correction, 1);
+  EXPECT_EQ(map_.numSegments(), 2);
 }
 
 TEST(LoopCloserParamsTest, InvalidParamsAreNamed) {
