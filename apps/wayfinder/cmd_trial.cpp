@@ -23,7 +23,7 @@ namespace {
 
 struct TrialArgs {
   std::string building = "office", from, to, localize = "slam", trace, map;
-  int people = 5, n = 20, sign_every = 2, slam_restart_after = 0;
+  int people = 5, n = 20, sign_every = 2, slam_restart_after = 3;
   uint64_t seed = 1;
   double fps = 10, max_time = 0, min_m = 8, max_m = 30, veer = 6, speed = 1.0;
   bool json = false, ignore = false, no_events = false;
@@ -171,7 +171,8 @@ void common(CLI::App* c, TrialArgs* a) {
       ->capture_default_str();
   c->add_option("--slam-restart-after", a->slam_restart_after,
                  "start SLAM over after this many lost frames in a row (0: never; SLAM "
-                 "re-initializes a new map segment itself)")
+                 "re-initializes a new map segment itself, odometry re-anchored on "
+                 "relocalization)")
       ->capture_default_str();
   c->add_option("--max-time", a->max_time, "give up after this, s (0: 2.5 x optimal + 30 s)");
   c->add_option("--veer", a->veer, "walker veer, deg (1 sigma)")->capture_default_str();

@@ -195,7 +195,7 @@ TrialResult runTrial(const map::FloorPlan& plan, const TrialParams& params,
       }
       res.slam_reinits += r.reinit;
       res.slam_relocalizations += r.relocalized;
-      if (r.relocalized) {
+      if (r.relocalized && params.slam_restart_after == 0) {
         // Found the map again: the SLAM pose may jump by the drift since (a new segment's
         // frame is only a prediction), which is no motion of the walker.
         loc.resetOdometry();

@@ -35,8 +35,9 @@ struct TrialParams {
   /// loop) or "gt" (the walker's true pose: isolates guidance from localization).
   std::string localize = "slam";
   /// SLAM lost this many frames in a row: start a new SLAM system (the old workaround).
-  /// 0: never; SLAM re-initializes a new map segment itself (slam::TrackerParams::reinit).
-  int slam_restart_after = 0;
+  /// 0: never; SLAM re-initializes a new map segment itself (slam::TrackerParams::reinit)
+  /// and the odometry is re-anchored when it relocalizes.
+  int slam_restart_after = 3;
   double start_yaw_sd_deg = 5.0;  ///< walker's initial facing error vs the route, deg
   double near_collision_m = 0.5;  ///< a person this close (centre to centre) counts, m
   double sign_pass_m = 2.0;       ///< number signs passed within this are scored for OCR, m
