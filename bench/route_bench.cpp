@@ -1,8 +1,9 @@
 // Per-query-frame cost of route localization against routes of 250..2000 places:
 // improved SeqSLAM (HOG + DP + Markov + heading scan) and plain SeqSLAM, for Nordland-size
 // 64x32 images, for 320x240 query images with a half-width recorded view (17-offset scan),
-// and for the rendered-route setting: a 640x480 route camera (freiburg3, half-width view)
-// queried by a 120-degree 640x480 camera, resampled through both camera models.
+// and for the rendered-route setting: a 640x480 route camera (freiburg3, half-width view,
+// with depth) queried by a 120-degree 640x480 camera, resampled through both camera models,
+// with and without the parallax-aware heading scan.
 #include <benchmark/benchmark.h>
 
 #include <wayfinder/place/route.h>
@@ -62,19 +63,26 @@ wp::Route makeCameraRoute(int n) {
   std::normal_distribution<float> noise(0.0f, 0.01f);
   const std::vector<float> h = wp::routeHogAt(texture(640, 480, 7), r.geom, 320.0);
   const std::vector<float> t = wp::routeThumbAt(texture(640, 480, 7), r.geom, 320.0);
+  // An RGB-D route: a depth grid per place (walls 1-10 m away), for the parallax-aware scan.
+  r.geom.depth_width = r.geom.desc_width / 2;
+  r.geom.depth_height = r.geom.desc_height / 2;
+  std::uniform_real_distribution<float> inv_depth(0.1f, 1.0f);
   for (int i = 0; i < n; ++i) {
     r.places.push_back(wp::RoutePlace{});
     for (float v : h) r.hog.push_back(v + noise(rng));
     for (float v : t) r.thumbs.push_back(v + noise(rng));
+    for (int k = 0; k < r.geom.depth_dim(); ++k) r.inv_depth.push_back(inv_depth(rng));
   }
   return r;
 }
 
-void run(benchmark::State& state, bool improved, bool wide, bool camera = false) {
+void run(benchmark::State& state, bool improved, bool wide, bool camera = false,
+         bool parallax = true) {
   const int n = static_cast<int>(state.range(0));
   const wp::Route route = camera ? makeCameraRoute(n) : makeRoute(n, wide);
-  const wp::RouteLocalizerParams params =
+  wp::RouteLocalizerParams params =
       improved ? wp::RouteLocalizerParams{} : wp::RouteLocalizerParams::plainSeqSlam();
+  params.parallax_heading = parallax;
   wp::RouteLocalizer loc(route, params);
   std::vector<cv::Mat> queries;
   if (camera) {
@@ -115,6 +123,10 @@ void BM_Improved_320x240_scan(benchmark::State& s) { run(s, true, true); }
 void BM_PlainSeqSlam_320x240(benchmark::State& s) { run(s, false, true); }
 void BM_Improved_640x480_hfov120(benchmark::State& s) { run(s, true, true, true); }
 void BM_PlainSeqSlam_640x480_hfov120(benchmark::State& s) { run(s, false, true, true); }
+// The same without the parallax-aware heading refinement (rotation-only scan).
+void BM_ImprovedRotationOnly_640x480_hfov120(benchmark::State& s) {
+  run(s, true, true, true, false);
+}
 
 }  // namespace
 
@@ -124,6 +136,7 @@ BENCHMARK(BM_PlainSeqSlam_64x32)->ROUTE_SIZES;
 BENCHMARK(BM_Improved_320x240_scan)->ROUTE_SIZES;
 BENCHMARK(BM_PlainSeqSlam_320x240)->ROUTE_SIZES;
 BENCHMARK(BM_Improved_640x480_hfov120)->ROUTE_SIZES;
+BENCHMARK(BM_ImprovedRotationOnly_640x480_hfov120)->ROUTE_SIZES;
 BENCHMARK(BM_DescribeOnly_640x480_hfov120)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_PlainSeqSlam_640x480_hfov120)->ROUTE_SIZES;
 

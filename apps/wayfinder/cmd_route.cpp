@@ -11,6 +11,7 @@
 #include <cmath>
 #include <cstdio>
 #include <memory>
+#include <optional>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
@@ -42,6 +43,11 @@ struct RouteCliOptions {
   bool start_at_first = false;
   float step_penalty = -1.0f, change_penalty = -1.0f, markov_power = -1.0f;
   int no_double_stop = -1;
+  int parallax = 1;  // parallax-aware heading on RGB-D routes
+  double parallax_yaw = -1.0, parallax_yaw_step = -1.0;
+  int parallax_refine = -1;
+  std::vector<double> parallax_lateral, parallax_forward;
+  bool no_depth = false;
   std::string methods;  // eval: comma-separated list instead of the default pair
 };
 
@@ -79,6 +85,12 @@ wp::RouteLocalizerParams methodParams(const std::string& name, const RouteCliOpt
   if (o.change_penalty >= 0) p.seq.dp.change_penalty = o.change_penalty;
   if (o.no_double_stop >= 0) p.seq.dp.no_double_stop = o.no_double_stop != 0;
   if (o.markov_power > 0) p.markov.power = o.markov_power;
+  p.parallax_heading = o.parallax != 0;
+  if (o.parallax_yaw >= 0) p.parallax.yaw_half_range_deg = o.parallax_yaw;
+  if (o.parallax_yaw_step > 0) p.parallax.yaw_step_deg = o.parallax_yaw_step;
+  if (o.parallax_refine >= 0) p.parallax.refine = o.parallax_refine;
+  if (!o.parallax_lateral.empty()) p.parallax.lateral_m = o.parallax_lateral;
+  if (!o.parallax_forward.empty()) p.parallax.forward_m = o.parallax_forward;
   check(p.validate());
   return p;
 }
@@ -98,6 +110,7 @@ void runRecord(const RouteCliOptions& o) {
   p.view.desc_width = o.desc_width;
   p.view.thumb_width = o.thumb_width;
   p.view.hfov_deg = o.hfov;
+  p.with_depth = !o.no_depth;
   check(p.validate());
   const wio::ImageFolder seq = openDataset(o);
   const wp::Route r = wp::recordRoute(seq, p, isatty(fileno(stderr)));
@@ -118,6 +131,12 @@ void runFollow(const RouteCliOptions& o) {
   const auto fixes =
       wp::followRoute(route, q, methodParams(o.mode, o), o.every, isatty(fileno(stderr)));
   const std::vector<int> truth = wp::trueRoutePlaces(route, q, true);
+  // Diagnostics: the heading scan at the true place (apart from place errors).
+  std::optional<wp::RouteLocalizer> at_truth;
+  if (o.json) {
+    at_truth.emplace(route, methodParams(o.mode, o));
+    if (q.camera()) at_truth->setQueryCamera(*q.camera());
+  }
   if (!o.json) std::printf("# query place probability heading_deg ms\n");
   for (const wp::RouteFix& f : fixes) {
     if (o.json) {
@@ -128,12 +147,31 @@ void runFollow(const RouteCliOptions& o) {
                           {"ratio", f.ratio},
                           {"ms", f.process_ms}};
       j["heading_deg"] = f.heading_valid ? nlohmann::json(f.heading_deg) : nlohmann::json();
+      if (f.parallax) {
+        j["rotation_heading_deg"] = f.rotation_heading_deg;
+        j["lateral_m"] = f.lateral_m;
+      }
       // Ground truth, when the query has poses (rendered or TUM folders).
       if (truth[f.query_index] >= 0 && q.frames()[f.query_index].T_world_cam_gt) {
         j["true_place"] = truth[f.query_index];
         const double th =
             wp::trueHeadingDeg(route, truth[f.query_index], q.frames()[f.query_index]);
         if (std::isfinite(th)) j["true_heading_deg"] = th;
+        const wp::RoutePlace& tp = route.places[truth[f.query_index]];
+        if (tp.p_world && tp.q_world_cam) {
+          // The query camera in the true place's camera frame (x right, z forward).
+          const Eigen::Vector3d off =
+              tp.q_world_cam->conjugate() *
+              (q.frames()[f.query_index].T_world_cam_gt->translation() - *tp.p_world);
+          j["true_lateral_m"] = off.x();
+          j["true_forward_m"] = off.z();
+        }
+        const wp::RouteFix h = at_truth->headingAt(q.load(f.query_index), truth[f.query_index]);
+        if (h.heading_valid) {
+          j["heading_at_true_place_deg"] = h.heading_deg;
+          j["rotation_heading_at_true_place_deg"] = h.rotation_heading_deg;
+          if (h.parallax) j["lateral_at_true_place_m"] = h.lateral_m;
+        }
       }
       std::printf("%s\n", j.dump().c_str());
     } else {
@@ -226,6 +264,7 @@ void addCommand_route(CLI::App& app) {
   rec->add_option("--desc-width", opts->desc_width, "view width for HOG, px (8-px cells)");
   rec->add_option("--thumb-width", opts->thumb_width, "thumbnail width for plain SeqSLAM, px");
   rec->add_option("--hfov", opts->hfov, "horizontal field of view of a plain folder, degrees");
+  rec->add_flag("--no-depth", opts->no_depth, "do not store depth grids (RGB-D folders)");
   rec->add_option("--first", opts->first, "first frame index");
   rec->add_option("--count", opts->count, "number of frames (0: all)");
   rec->callback([opts] { runRecord(*opts); });
@@ -245,6 +284,19 @@ void addCommand_route(CLI::App& app) {
     c->add_option("--no-double-stop", opts->no_double_stop,
                   "1: DP forbids two zero steps in a row; 0: allows them");
     c->add_option("--markov-power", opts->markov_power, "Markov likelihood (best/cost)^power");
+    c->add_option("--parallax", opts->parallax,
+                  "1: parallax-aware heading on RGB-D routes (default); 0: rotation-only scan");
+    c->add_option("--parallax-yaw", opts->parallax_yaw,
+                  "parallax scan: yaw tried around the rotation-only heading, +-degrees");
+    c->add_option("--parallax-yaw-step", opts->parallax_yaw_step, "parallax scan: yaw step");
+    c->add_option("--parallax-refine", opts->parallax_refine,
+                  "parallax scan: refinement rounds around the grid's best");
+    c->add_option("--parallax-lateral", opts->parallax_lateral,
+                  "parallax scan: lateral offsets tried, m (list)")
+        ->delimiter(',');
+    c->add_option("--parallax-forward", opts->parallax_forward,
+                  "parallax scan: forward offsets tried, m (list)")
+        ->delimiter(',');
     c->add_flag("--start-at-first", opts->start_at_first,
                 "the walker starts at the route's first place (Markov prior)");
   };

@@ -2,12 +2,14 @@
 
 #include <wayfinder/core/error.h>
 #include <wayfinder/core/progress.h>
+#include <wayfinder/io/tum_dataset.h>
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
 #include <fstream>
 #include <functional>
+#include <limits>
 #include <opencv2/imgproc.hpp>
 
 namespace wayfinder::place {
@@ -64,6 +66,13 @@ cv::Mat toGrey(const cv::Mat& image) {
 
 }  // namespace
 
+int viewWarpLevel(double yaw_deg) {
+  // Magnification of the query at the view's centre, relative to its axis: 1/cos^2 across,
+  // 1/cos along the height; their geometric mean picks a level of half octaves.
+  const double mag = std::pow(std::max(std::abs(std::cos(yaw_deg * M_PI / 180.0)), 0.05), -1.5);
+  return std::clamp(static_cast<int>(std::lround(2.0 * std::log2(mag))), 0, 4);
+}
+
 ViewWarp makeViewWarp(const RouteGeometry& g, const PinholeCamera& query, int width, int height,
                       const std::vector<double>& yaw_deg, bool thumb) {
   if (!(query.fx > 0.0 && query.fy > 0.0 && query.width > 0 && query.height > 0)) {
@@ -78,6 +87,10 @@ ViewWarp makeViewWarp(const RouteGeometry& g, const PinholeCamera& query, int wi
   const double qsy = static_cast<double>(height) / query.height;
   const double qfx = query.fx * qsx, qfy = query.fy * qsy;
   const double qcx = (query.cx + 0.5) * qsx - 0.5, qcy = (query.cy + 0.5) * qsy - 0.5;
+  w.qfx = qfx;
+  w.qfy = qfy;
+  w.qcx = qcx;
+  w.qcy = qcy;
   // The recorded view: a centred cut of view_width, resized by s (x) and sy (y).
   const int vw = thumb ? g.thumb_width : g.desc_width;
   const int vh = thumb ? g.thumb_height : g.desc_height;
@@ -91,10 +104,7 @@ ViewWarp makeViewWarp(const RouteGeometry& g, const PinholeCamera& query, int wi
   const double limit_x = width - 0.5, limit_y = height - 0.5;
   for (double yaw : yaw_deg) {
     const double a = yaw * M_PI / 180.0, ca = std::cos(a), sa = std::sin(a);
-    // Magnification of the query at the view's centre, relative to its axis: 1/cos^2 across,
-    // 1/cos along the height; their geometric mean picks a level of half octaves.
-    const double mag = std::pow(std::max(std::abs(ca), 0.05), -1.5);
-    const int level = std::clamp(static_cast<int>(std::lround(2.0 * std::log2(mag))), 0, 4);
+    const int level = viewWarpLevel(yaw);
     const double p = w.pre_scale * std::pow(2.0, -0.5 * level);
     w.level.push_back(level);
     cv::Mat mx(w.out_height, w.out_width, CV_32F), my(w.out_height, w.out_width, CV_32F);
@@ -127,59 +137,192 @@ ViewWarp makeViewWarp(const RouteGeometry& g, const PinholeCamera& query, int wi
   return w;
 }
 
+QueryLevels::QueryLevels(const cv::Mat& image, const ViewWarp& warp)
+    : grey_(toGrey(image)), pre_scale_(warp.pre_scale), levels_(5) {
+  WF_ASSERT(image.cols == warp.query_width && image.rows == warp.query_height,
+            "view warp was made for another image size");
+}
+
+const cv::Mat& QueryLevels::at(int l) {
+  WF_ASSERT(l >= 0 && l < static_cast<int>(levels_.size()), "query level out of range");
+  // Each level from the one above it (area averaging), so only level 0 reads the full image.
+  if (levels_[l].empty()) {
+    const double p = pre_scale_ * std::pow(2.0, -0.5 * l);
+    if (p > 0.999) {
+      levels_[l] = grey_;
+    } else {
+      const cv::Mat& src = l == 0 ? grey_ : at(l - 1);
+      cv::resize(src, levels_[l],
+                 cv::Size(std::max(1, static_cast<int>(std::lround(grey_.cols * p))),
+                          std::max(1, static_cast<int>(std::lround(grey_.rows * p)))),
+                 0, 0, cv::INTER_AREA);
+    }
+  }
+  return levels_[l];
+}
+
 namespace {
 
-// The query, grey and pre-scaled, and each fitting offset resampled from it.
-std::vector<cv::Mat> warpedViews(const cv::Mat& image, const ViewWarp& w) {
-  WF_ASSERT(image.cols == w.query_width && image.rows == w.query_height,
-            "view warp was made for another image size");
-  const cv::Mat grey = toGrey(image);
-  std::vector<cv::Mat> levels(5);
-  // Each level from the one above it (area averaging), so only level 0 reads the full image.
-  std::function<const cv::Mat&(int)> levelImage = [&](int l) -> const cv::Mat& {
-    if (levels[l].empty()) {
-      const double p = w.pre_scale * std::pow(2.0, -0.5 * l);
-      const cv::Mat& src = l == 0 ? grey : levelImage(l - 1);
-      if (p > 0.999) {
-        levels[l] = grey;
-      } else {
-        cv::resize(src, levels[l],
-                   cv::Size(std::max(1, static_cast<int>(std::lround(grey.cols * p))),
-                            std::max(1, static_cast<int>(std::lround(grey.rows * p)))),
-                   0, 0, cv::INTER_AREA);
-      }
-    }
-    return levels[l];
-  };
+// Each fitting offset resampled from the query's levels.
+std::vector<cv::Mat> warpedViews(QueryLevels& levels, const ViewWarp& w) {
   std::vector<cv::Mat> out(w.map_x.size());
   for (size_t k = 0; k < out.size(); ++k) {
     if (w.map_x[k].empty()) continue;
-    cv::remap(levelImage(w.level[k]), out[k], w.map_x[k], w.map_y[k], cv::INTER_LINEAR,
+    cv::remap(levels.at(w.level[k]), out[k], w.map_x[k], w.map_y[k], cv::INTER_LINEAR,
               cv::BORDER_REPLICATE);
   }
   return out;
 }
 
+std::vector<float> hogOfView(const cv::Mat& view, const RouteGeometry& g) {
+  const vision::HogGradients grad = vision::computeHogGradients(view, g.hog);
+  return vision::hogWindow(grad, 1, 0, g.desc_width, g.desc_height, g.hog).values;
+}
+
 }  // namespace
+
+std::vector<std::vector<float>> routeHogsWarped(QueryLevels& levels, const RouteGeometry& g,
+                                                const ViewWarp& w,
+                                                const std::vector<uint8_t>* want) {
+  WF_ASSERT(!want || want->size() == w.map_x.size(), "one want flag per warp offset");
+  std::vector<std::vector<float>> out(w.map_x.size());
+  cv::Mat view;
+  for (size_t k = 0; k < out.size(); ++k) {
+    if (w.map_x[k].empty() || (want && !(*want)[k])) continue;
+    cv::remap(levels.at(w.level[k]), view, w.map_x[k], w.map_y[k], cv::INTER_LINEAR,
+              cv::BORDER_REPLICATE);
+    out[k] = hogOfView(view, g);
+  }
+  return out;
+}
 
 std::vector<std::vector<float>> routeHogsWarped(const cv::Mat& image, const RouteGeometry& g,
                                                 const ViewWarp& w) {
-  std::vector<std::vector<float>> out(w.map_x.size());
-  if (image.empty()) return out;
-  const std::vector<cv::Mat> views = warpedViews(image, w);
-  for (size_t k = 0; k < views.size(); ++k) {
-    if (views[k].empty()) continue;
-    const vision::HogGradients grad = vision::computeHogGradients(views[k], g.hog);
-    out[k] = vision::hogWindow(grad, 1, 0, g.desc_width, g.desc_height, g.hog).values;
+  if (image.empty()) return std::vector<std::vector<float>>(w.map_x.size());
+  QueryLevels levels(image, w);
+  return routeHogsWarped(levels, g, w);
+}
+
+std::string ParallaxScanParams::validate() const {
+  if (lateral_m.empty() || forward_m.empty()) return "parallax scan needs offsets to try";
+  for (double v : lateral_m) {
+    if (!std::isfinite(v) || std::abs(v) > 5.0)
+      return "parallax lateral offsets must be in [-5, 5] m";
   }
-  return out;
+  for (double v : forward_m) {
+    if (!std::isfinite(v) || std::abs(v) > 5.0)
+      return "parallax forward offsets must be in [-5, 5] m";
+  }
+  if (!(yaw_half_range_deg >= 0.0 && yaw_half_range_deg <= 60.0)) {
+    return "parallax yaw range must be in [0, 60] degrees";
+  }
+  if (!(yaw_step_deg > 0.0)) return "parallax yaw step must be > 0";
+  if (refine < 0 || refine > 8) return "parallax refine rounds must be in [0, 8]";
+  if (!(lateral_step_m >= 0.0 && lateral_step_m <= 2.0))
+    return "parallax lateral step must be in [0, 2] m";
+  return "";
+}
+
+ParallaxHeading parallaxHeading(QueryLevels& levels, const RouteGeometry& g, const ViewWarp& w,
+                                const float* place_hog, const float* place_inv_depth,
+                                double yaw0_deg, const ParallaxScanParams& params) {
+  if (const std::string why = params.validate(); !why.empty()) throw InputError(why);
+  WF_ASSERT(g.depth_dim() > 0 && place_inv_depth != nullptr, "parallax scan needs depth");
+  // Inverse depth at the HOG view's pixels (plus its padding columns).
+  const cv::Mat grid(g.depth_height, g.depth_width, CV_32F, const_cast<float*>(place_inv_depth));
+  cv::Mat iz;
+  cv::resize(grid, iz, cv::Size(g.desc_width, g.desc_height), 0, 0, cv::INTER_LINEAR);
+  cv::copyMakeBorder(iz, iz, 0, 0, 1, 1, cv::BORDER_REPLICATE);
+  const int ow = w.out_width, oh = w.out_height;
+  WF_ASSERT(ow == iz.cols && oh == iz.rows, "parallax scan: warp is not for HOG views");
+  // Rays of the recorded view's pixels (as in makeViewWarp).
+  const double s = static_cast<double>(g.desc_width) / g.view_width;
+  const double sy = static_cast<double>(g.desc_height) / g.image_height;
+  const double x0s = std::lround((0.5 * g.image_width - 0.5 * g.view_width) * s);
+  std::vector<float> rx(ow), ry(oh);
+  for (int u = 0; u < ow; ++u)
+    rx[u] = static_cast<float>((((u - 1 + x0s + 0.5) / s - 0.5) - g.cx) / g.fx);
+  for (int v = 0; v < oh; ++v) ry[v] = static_cast<float>((((v + 0.5) / sy - 0.5) - g.cy) / g.fy);
+  const float limit_x = static_cast<float>(w.query_width - 0.5);
+  const float limit_y = static_cast<float>(w.query_height - 0.5);
+  const size_t d = static_cast<size_t>(g.hog_dim);
+  cv::Mat mx(oh, ow, CV_32F), my(oh, ow, CV_32F), view;
+  ParallaxHeading best;
+  // Cost of one candidate; infinity when the moved view leaves the query.
+  auto cost = [&](double yaw, double lat, double fwd) {
+    const float a = static_cast<float>(yaw * M_PI / 180.0), ca = std::cos(a), sa = std::sin(a);
+    const int level = viewWarpLevel(yaw);
+    const float p = static_cast<float>(w.pre_scale * std::pow(2.0, -0.5 * level));
+    const float fx = static_cast<float>(w.qfx), fy = static_cast<float>(w.qfy);
+    const float cx = static_cast<float>(w.qcx), cy = static_cast<float>(w.qcy);
+    const float fl = static_cast<float>(lat), ff = static_cast<float>(fwd);
+    for (int v = 0; v < oh; ++v) {
+      const float* izr = iz.ptr<float>(v);
+      float* mxr = mx.ptr<float>(v);
+      float* myr = my.ptr<float>(v);
+      for (int u = 0; u < ow; ++u) {
+        // The pixel's point (divided by its depth) seen from the moved, turned camera.
+        const float X = rx[u] - fl * izr[u], Z = 1.0f - ff * izr[u];
+        const float qx = ca * X + sa * Z, qz = -sa * X + ca * Z;
+        if (qz <= 1e-6f) return std::numeric_limits<float>::infinity();
+        const float iq = 1.0f / qz;
+        const float xq = fx * qx * iq + cx, yq = fy * ry[v] * iq + cy;
+        if (xq < -0.5f || xq > limit_x || yq < -0.5f || yq > limit_y) {
+          return std::numeric_limits<float>::infinity();
+        }
+        mxr[u] = (xq + 0.5f) * p - 0.5f;
+        myr[u] = (yq + 0.5f) * p - 0.5f;
+      }
+    }
+    cv::remap(levels.at(level), view, mx, my, cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+    ++best.candidates;
+    const std::vector<float> h = hogOfView(view, g);
+    return vision::meanAbsDiff(h.data(), place_hog, d);
+  };
+  auto consider = [&](double yaw, double lat, double fwd) {
+    const float c = cost(yaw, lat, fwd);
+    if (std::isfinite(c) && (!best.valid || c < best.cost)) {
+      best.valid = true;
+      best.cost = c;
+      best.yaw_deg = yaw;
+      best.lateral_m = lat;
+      best.forward_m = fwd;
+    }
+    return c;
+  };
+  const int half = static_cast<int>(std::floor(params.yaw_half_range_deg / params.yaw_step_deg));
+  for (double fwd : params.forward_m) {
+    for (double lat : params.lateral_m) {
+      for (int k = -half; k <= half; ++k) consider(yaw0_deg + k * params.yaw_step_deg, lat, fwd);
+    }
+  }
+  if (!best.valid) return best;
+  // Refinement: the 8 neighbours in (yaw, lateral) at halving steps.
+  double ystep = 0.5 * params.yaw_step_deg, lstep = params.lateral_step_m;
+  for (int r = 0; r < params.refine; ++r, ystep *= 0.5, lstep *= 0.5) {
+    const double y0 = best.yaw_deg, l0 = best.lateral_m, f0 = best.forward_m;
+    for (int a = -1; a <= 1; ++a) {
+      for (int b = -1; b <= 1; ++b) {
+        if (a != 0 || b != 0) consider(y0 + a * ystep, l0 + b * lstep, f0);
+      }
+    }
+  }
+  // Parabolic sub-step in yaw at the best offset.
+  const float cm = cost(best.yaw_deg - ystep * 2.0, best.lateral_m, best.forward_m);
+  const float cp = cost(best.yaw_deg + ystep * 2.0, best.lateral_m, best.forward_m);
+  const double den = static_cast<double>(cm) - 2.0 * best.cost + cp;
+  if (std::isfinite(cm) && std::isfinite(cp) && den > 1e-12) {
+    best.yaw_deg += std::clamp(0.5 * (cm - cp) / den, -0.5, 0.5) * ystep * 2.0;
+  }
+  return best;
 }
 
 std::vector<std::vector<float>> routeThumbsWarped(const cv::Mat& image, const RouteGeometry& g,
                                                   const ViewWarp& w) {
   std::vector<std::vector<float>> out(w.map_x.size());
   if (image.empty()) return out;
-  const std::vector<cv::Mat> views = warpedViews(image, w);
+  QueryLevels levels(image, w);
+  const std::vector<cv::Mat> views = warpedViews(levels, w);
   for (size_t k = 0; k < views.size(); ++k) {
     if (views[k].empty()) continue;
     cv::Mat f;
@@ -256,6 +399,27 @@ std::vector<float> routeThumbAt(const cv::Mat& image, const RouteGeometry& g, do
   return std::move(routeThumbsAt(image, g, {centre_x})[0]);
 }
 
+std::vector<float> routeInvDepthAt(const cv::Mat& depth_m, const RouteGeometry& g) {
+  WF_ASSERT(depth_m.type() == CV_32FC1, "depth must be CV_32FC1 metres");
+  WF_ASSERT(g.depth_dim() > 0, "route geometry has no depth grid");
+  cv::Mat inv(depth_m.size(), CV_32F);
+  for (int y = 0; y < depth_m.rows; ++y) {
+    const float* d = depth_m.ptr<float>(y);
+    float* o = inv.ptr<float>(y);
+    for (int x = 0; x < depth_m.cols; ++x) o[x] = d[x] > 0.05f ? 1.0f / d[x] : 0.0f;
+  }
+  // The same cut as the HOG view (routeHogsAt), then area-averaged to the grid.
+  const double s = static_cast<double>(g.desc_width) / g.view_width;
+  const int w = std::max(g.desc_width, static_cast<int>(std::lround(depth_m.cols * s)));
+  cv::Mat small, grid;
+  cv::resize(inv, small, cv::Size(w, g.desc_height), 0, 0, cv::INTER_AREA);
+  const double left = 0.5 * depth_m.cols - 0.5 * g.view_width;
+  const int x0 = std::clamp(static_cast<int>(std::lround(left * s)), 0, w - g.desc_width);
+  cv::resize(small(cv::Rect(x0, 0, g.desc_width, g.desc_height)), grid,
+             cv::Size(g.depth_width, g.depth_height), 0, 0, cv::INTER_AREA);
+  return std::vector<float>(grid.begin<float>(), grid.end<float>());
+}
+
 Route recordRoute(const io::ImageFolder& seq, const RouteRecordParams& params, bool show_progress) {
   if (const std::string why = params.validate(); !why.empty()) throw InputError(why);
   Route route;
@@ -266,6 +430,9 @@ Route recordRoute(const io::ImageFolder& seq, const RouteRecordParams& params, b
       std::any_of(seq.frames().begin(), seq.frames().end(),
                   [](const io::ImageFrame& f) { return f.T_world_cam_gt.has_value(); });
   const int nth = params.every_nth > 0 ? params.every_nth : 1;
+  // RGB-D folders: each view's depth too (for the parallax-aware heading scan).
+  std::optional<io::TumDataset> rgbd;
+  if (seq.isTum() && params.with_depth) rgbd.emplace(io::TumDataset::open(seq.directory()));
   std::optional<ProgressReporter> progress;
   if (show_progress) progress.emplace("route record", static_cast<int64_t>(seq.size()));
   double travelled = 0.0, since_kept = 0.0;
@@ -300,6 +467,10 @@ Route recordRoute(const io::ImageFolder& seq, const RouteRecordParams& params, b
         route.geom.cx = seq.camera()->cx;
         route.geom.cy = seq.camera()->cy;
       }
+      if (rgbd) {
+        route.geom.depth_width = std::max(1, route.geom.desc_width / 2);
+        route.geom.depth_height = std::max(1, route.geom.desc_height / 2);
+      }
     } else if (im.cols != route.geom.image_width || im.rows != route.geom.image_height) {
       throw InputError(fr.path + ": image size differs from the first image of the route");
     }
@@ -315,6 +486,16 @@ Route recordRoute(const io::ImageFolder& seq, const RouteRecordParams& params, b
     route.places.push_back(place);
     route.hog.insert(route.hog.end(), h.begin(), h.end());
     route.thumbs.insert(route.thumbs.end(), t.begin(), t.end());
+    if (rgbd) {
+      WF_ASSERT(fr.index >= 0 && static_cast<size_t>(fr.index) < rgbd->frames().size(),
+                "route frame index outside its RGB-D folder");
+      const cv::Mat depth = rgbd->loadDepth(static_cast<size_t>(fr.index));
+      if (depth.cols != im.cols || depth.rows != im.rows) {
+        throw InputError(fr.path + ": depth image size differs from the colour image");
+      }
+      const std::vector<float> z = routeInvDepthAt(depth, route.geom);
+      route.inv_depth.insert(route.inv_depth.end(), z.begin(), z.end());
+    }
   }
   if (progress) progress->finish();
   return route;
@@ -326,7 +507,8 @@ Route recordRoute(const io::ImageFolder& seq, const RouteRecordParams& params, b
 namespace {
 
 constexpr char kMagic[8] = {'W', 'F', 'R', 'O', 'U', 'T', 'E', '\0'};
-constexpr uint32_t kVersion = 2;  // 2 added fy, cx, cy; version 1 files are still read
+// 2 added fy, cx, cy; 3 the per-place inverse-depth grids. Versions 1 and 2 are still read.
+constexpr uint32_t kVersion = 3;
 constexpr char kTrailer[4] = {'E', 'N', 'D', '\0'};
 
 class Writer {
@@ -391,6 +573,8 @@ void writeRoute(const std::string& path, const Route& r) {
   const RouteGeometry& g = r.geom;
   WF_ASSERT(r.hog.size() == r.size() * g.hog_dim, "route hog size mismatch");
   WF_ASSERT(r.thumbs.size() == r.size() * g.thumb_dim(), "route thumbnail size mismatch");
+  WF_ASSERT(r.inv_depth.empty() || r.inv_depth.size() == r.size() * g.depth_dim(),
+            "route depth size mismatch");
   Writer w(path);
   w.bytes(kMagic, sizeof(kMagic));
   w.put(kVersion);
@@ -425,6 +609,10 @@ void writeRoute(const std::string& path, const Route& r) {
   }
   w.bytes(r.hog.data(), r.hog.size() * sizeof(float));
   w.bytes(r.thumbs.data(), r.thumbs.size() * sizeof(float));
+  const bool depth = r.hasDepth();
+  w.put(static_cast<int32_t>(depth ? g.depth_width : 0));
+  w.put(static_cast<int32_t>(depth ? g.depth_height : 0));
+  if (depth) w.bytes(r.inv_depth.data(), r.inv_depth.size() * sizeof(float));
   w.bytes(kTrailer, sizeof(kTrailer));
   w.close();
 }
@@ -439,8 +627,8 @@ Route readRoute(const std::string& path) {
   rd.bytes(magic, sizeof(magic), "magic");
   if (std::memcmp(magic, kMagic, sizeof(magic)) != 0) rd.fail("not a wayfinder route file");
   const auto version = rd.get<uint32_t>("version");
-  if (version != kVersion && version != 1) {
-    rd.fail("route file version " + std::to_string(version) + " is not supported (expected " +
+  if (version < 1 || version > kVersion) {
+    rd.fail("route file version " + std::to_string(version) + " is not supported (expected 1 to " +
             std::to_string(kVersion) + ")");
   }
   Route r;
@@ -499,6 +687,20 @@ Route readRoute(const std::string& path) {
   rd.bytes(r.hog.data(), r.hog.size() * sizeof(float), "descriptors");
   r.thumbs.resize(n * g.thumb_dim());
   rd.bytes(r.thumbs.data(), r.thumbs.size() * sizeof(float), "thumbnails");
+  if (version >= 3) {
+    g.depth_width = rd.get<int32_t>("depth grid size");
+    g.depth_height = rd.get<int32_t>("depth grid size");
+    if (g.depth_width < 0 || g.depth_height < 0 || g.depth_width > g.desc_width ||
+        g.depth_height > g.desc_height || (g.depth_width == 0) != (g.depth_height == 0)) {
+      rd.fail("corrupt route file (depth grid size)");
+    }
+    if (g.depth_dim() > 0) {
+      const uint64_t floats = n * static_cast<uint64_t>(g.depth_dim());
+      if (floats > rd.remaining() / sizeof(float)) rd.fail("truncated route file (depth)");
+      r.inv_depth.resize(floats);
+      rd.bytes(r.inv_depth.data(), r.inv_depth.size() * sizeof(float), "depth");
+    }
+  }
   char trailer[4];
   rd.bytes(trailer, sizeof(trailer), "end marker");
   if (std::memcmp(trailer, kTrailer, sizeof(trailer)) != 0 || rd.remaining() != 0) {

@@ -28,7 +28,7 @@ std::string RouteLocalizerParams::validate() const {
   if (match_offset_stride < 1) return "match_offset_stride must be >= 1";
   if (exclude < 0 || prob_radius < 0) return "exclude and prob_radius must be >= 0";
   if (start_spread < 1) return "start_spread must be >= 1";
-  return "";
+  return parallax.validate();
 }
 
 RouteLocalizer::RouteLocalizer(const Route& route, const RouteLocalizerParams& params)
@@ -40,6 +40,8 @@ RouteLocalizer::RouteLocalizer(const Route& route, const RouteLocalizerParams& p
   if (route.size() < 1) throw InputError("route has no places");
   const int half = static_cast<int>(std::floor(params.scan_range_deg / params.scan_step_deg));
   for (int k = -half; k <= half; ++k) offsets_deg_.push_back(k * params.scan_step_deg);
+  if (params.seq.use_hog)
+    hog_q8_ = vision::quantizeHog(route.hog.data(), route.hog.size(), route.geom.hog.clip);
 }
 
 int RouteLocalizer::dim() const {
@@ -51,11 +53,21 @@ const float* RouteLocalizer::placeDesc(int i) const {
 }
 
 std::vector<std::vector<float>> RouteLocalizer::describe(const cv::Mat& image) const {
+  if (query_camera_ && params_.seq.use_hog) {
+    QueryLevels levels(image, warp_);
+    return describe(image, &levels);
+  }
+  return describe(image, nullptr);
+}
+
+std::vector<std::vector<float>> RouteLocalizer::describe(const cv::Mat& image,
+                                                         QueryLevels* levels) const {
   if (query_camera_) {
     WF_ASSERT(warp_.query_width == image.cols && warp_.query_height == image.rows,
               "describe() before the view warp was made for this image size");
-    return params_.seq.use_hog ? routeHogsWarped(image, route_.geom, warp_)
-                               : routeThumbsWarped(image, route_.geom, warp_);
+    if (!params_.seq.use_hog) return routeThumbsWarped(image, route_.geom, warp_);
+    WF_ASSERT(levels != nullptr, "describe() of a query camera needs its levels");
+    return routeHogsWarped(*levels, route_.geom, warp_);
   }
   std::vector<double> centres(offsets_deg_.size());
   for (size_t k = 0; k < offsets_deg_.size(); ++k) {
@@ -80,6 +92,21 @@ std::vector<float> RouteLocalizer::differences(const std::vector<std::vector<flo
   }
   WF_ASSERT(!use.empty(), "no query descriptor to compare");
   std::vector<float> diff(n, std::numeric_limits<float>::infinity());
+  if (params_.seq.use_hog) {
+    // Bytes and psadbw: one quantization step (clip / 255) is far below the differences
+    // between places, and it is 4-8 times faster than floats over long routes.
+    const float clip = route_.geom.hog.clip;
+    std::vector<std::vector<uint8_t>> uq;
+    for (const float* a : use) uq.push_back(vision::quantizeHog(a, d, clip));
+    const float scale = clip / 255.0f / static_cast<float>(d);
+    for (int i = 0; i < n; ++i) {
+      const uint8_t* r = hog_q8_.data() + static_cast<size_t>(i) * d;
+      uint32_t best = std::numeric_limits<uint32_t>::max();
+      for (const auto& a : uq) best = std::min(best, vision::sumAbsDiffU8(a.data(), r, d));
+      diff[i] = static_cast<float>(best) * scale;
+    }
+    return diff;
+  }
   for (int i = 0; i < n; ++i) {
     const float* r = placeDesc(i);
     for (const float* a : use) diff[i] = std::min(diff[i], vision::meanAbsDiff(a, r, d));
@@ -87,7 +114,7 @@ std::vector<float> RouteLocalizer::differences(const std::vector<std::vector<flo
   return diff;
 }
 
-RouteFix RouteLocalizer::process(const cv::Mat& image, int query_index) {
+void RouteLocalizer::prepare(const cv::Mat& image) {
   if (image.empty()) throw InputError("empty query image");
   if (query_camera_) {
     if (warp_.query_width != image.cols || warp_.query_height != image.rows) {
@@ -103,8 +130,95 @@ RouteFix RouteLocalizer::process(const cv::Mat& image, int query_index) {
                      " px wide, narrower than the recorded view (" +
                      std::to_string(route_.geom.view_width) + " px)");
   }
+}
+
+std::vector<uint8_t> RouteLocalizer::matchingOffsets() const {
+  // With a query camera only the offsets used in matching are resampled at first; the
+  // heading scan adds the neighbours of its best (coarse to fine).
+  std::vector<uint8_t> want(offsets_deg_.size(), 1);
+  if (!params_.scan_in_matching) return want;
+  const int centre = static_cast<int>(offsets_deg_.size() / 2);
+  const int stride = params_.match_offset_stride;
+  for (int k = 0; k < static_cast<int>(want.size()); ++k) want[k] = (k - centre) % stride == 0;
+  return want;
+}
+
+void RouteLocalizer::heading(std::vector<std::vector<float>>& q, QueryLevels* levels,
+                             RouteFix& fix) const {
+  if (levels) {
+    // Fill the neighbours of the coarse best so that the parabola has its three points.
+    const float* r = placeDesc(fix.place);
+    const size_t d = static_cast<size_t>(dim());
+    int kbest = -1;
+    float best = std::numeric_limits<float>::infinity();
+    for (size_t k = 0; k < q.size(); ++k) {
+      if (q[k].empty()) continue;
+      const float c = vision::meanAbsDiff(q[k].data(), r, d);
+      if (c < best) best = c, kbest = static_cast<int>(k);
+    }
+    std::vector<uint8_t> want(q.size(), 0);
+    bool any = false;
+    for (int k : {kbest - 1, kbest + 1}) {
+      if (kbest >= 0 && k >= 0 && k < static_cast<int>(q.size()) && q[k].empty()) {
+        want[k] = 1;
+        any = true;
+      }
+    }
+    if (any) {
+      auto more = routeHogsWarped(*levels, route_.geom, warp_, &want);
+      for (size_t k = 0; k < q.size(); ++k) {
+        if (want[k]) q[k] = std::move(more[k]);
+      }
+    }
+  }
+  fix.heading_deg = headingTo(q, fix.place, &fix.heading_valid);
+  fix.rotation_heading_deg = fix.heading_deg;
+  fix.heading_range_deg = headingRange(q);
+  if (levels) {
+    // The range is what fits in the query camera, whether resampled or not.
+    fix.heading_range_deg = 0.0;
+    for (size_t k = 0; k < warp_.map_x.size(); ++k) {
+      if (!warp_.map_x[k].empty()) {
+        fix.heading_range_deg = std::max(fix.heading_range_deg, std::abs(offsets_deg_[k]));
+      }
+    }
+  }
+  if (fix.heading_valid && levels && params_.parallax_heading && route_.hasDepth()) {
+    const ParallaxHeading ph =
+        parallaxHeading(*levels, route_.geom, warp_, route_.hogOf(fix.place),
+                        route_.invDepthOf(fix.place), fix.heading_deg, params_.parallax);
+    if (ph.valid) {
+      fix.heading_deg = ph.yaw_deg;
+      fix.parallax = true;
+      fix.lateral_m = ph.lateral_m;
+    }
+  }
+}
+
+RouteFix RouteLocalizer::headingAt(const cv::Mat& image, int place) {
+  if (place < 0 || place >= static_cast<int>(route_.size())) throw InputError("no such place");
+  prepare(image);
+  std::optional<QueryLevels> levels;
+  if (query_camera_ && params_.seq.use_hog) levels.emplace(image, warp_);
+  auto q = describe(image, levels ? &*levels : nullptr);
+  RouteFix fix;
+  fix.place = place;
+  heading(q, levels ? &*levels : nullptr, fix);
+  return fix;
+}
+
+RouteFix RouteLocalizer::process(const cv::Mat& image, int query_index) {
+  prepare(image);
   const auto t0 = std::chrono::steady_clock::now();
-  const auto q = describe(image);
+  std::optional<QueryLevels> levels;
+  if (query_camera_ && params_.seq.use_hog) levels.emplace(image, warp_);
+  std::vector<std::vector<float>> q;
+  if (levels) {
+    const std::vector<uint8_t> want = matchingOffsets();
+    q = routeHogsWarped(*levels, route_.geom, warp_, &want);
+  } else {
+    q = describe(image, nullptr);
+  }
   const std::vector<float>& costs = matcher_.push(differences(q));
   const BestMatch bm = bestMatch(costs, params_.exclude);
   RouteFix fix;
@@ -126,8 +240,7 @@ RouteFix RouteLocalizer::process(const cv::Mat& image, int query_index) {
   fix.confidence = fix.probability;
   ++frames_;
 
-  fix.heading_deg = headingTo(q, fix.place, &fix.heading_valid);
-  fix.heading_range_deg = headingRange(q);
+  heading(q, levels ? &*levels : nullptr, fix);
   fix.process_ms =
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   return fix;

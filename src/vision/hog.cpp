@@ -3,6 +3,7 @@
 #include <wayfinder/core/error.h>
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <opencv2/imgproc.hpp>
 #if defined(__SSE2__)
 #include <emmintrin.h>
@@ -159,6 +160,32 @@ float meanAbsDiff(const float* a, const float* b, size_t n) {
 #endif
   for (; i < n; ++i) sum += std::fabs(a[i] - b[i]);
   return sum / static_cast<float>(n);
+}
+
+std::vector<uint8_t> quantizeHog(const float* values, size_t n, float clip) {
+  std::vector<uint8_t> out(n);
+  const float k = 255.0f / clip;
+  for (size_t i = 0; i < n; ++i) {
+    out[i] = static_cast<uint8_t>(std::clamp(std::lround(values[i] * k), 0L, 255L));
+  }
+  return out;
+}
+
+uint32_t sumAbsDiffU8(const uint8_t* a, const uint8_t* b, size_t n) {
+  size_t i = 0;
+  uint32_t sum = 0;
+#if defined(__SSE2__)
+  __m128i acc = _mm_setzero_si128();
+  for (; i + 16 <= n; i += 16) {
+    const __m128i x = _mm_loadu_si128(reinterpret_cast<const __m128i*>(a + i));
+    const __m128i y = _mm_loadu_si128(reinterpret_cast<const __m128i*>(b + i));
+    acc = _mm_add_epi64(acc, _mm_sad_epu8(x, y));  // two 64-bit lane sums
+  }
+  sum = static_cast<uint32_t>(_mm_cvtsi128_si32(acc)) +
+        static_cast<uint32_t>(_mm_cvtsi128_si32(_mm_srli_si128(acc, 8)));
+#endif
+  for (; i < n; ++i) sum += static_cast<uint32_t>(std::abs(int(a[i]) - int(b[i])));
+  return sum;
 }
 
 }  // namespace wayfinder::vision

@@ -110,9 +110,9 @@ TEST(RouteFile, BadFilesGiveInputErrors) {
   EXPECT_NE(message(write("empty.wfroute", "")).find("not a wayfinder route"), std::string::npos);
   EXPECT_NE(message(write("text.wfroute", "hello world, not a route")).find("not a wayfinder"),
             std::string::npos);
-  std::string v3 = bytes;
-  v3[8] = 3;
-  EXPECT_NE(message(write("v3.wfroute", v3)).find("version 3"), std::string::npos);
+  std::string v9 = bytes;
+  v9[8] = 9;
+  EXPECT_NE(message(write("v9.wfroute", v9)).find("version 9"), std::string::npos);
   EXPECT_NE(message(write("half.wfroute", bytes.substr(0, bytes.size() / 2))).find("truncated"),
             std::string::npos);
   EXPECT_NE(message(write("cut.wfroute", bytes.substr(0, bytes.size() - 2))).find("truncated"),
@@ -257,6 +257,16 @@ cv::Mat cylinderView(const cv::Mat& pano, const wayfinder::PinholeCamera& cam, d
   return out;
 }
 
+// A route recording the central half of `rec`'s images.
+RouteGeometry halfViewGeometry(const wayfinder::PinholeCamera& rec) {
+  RouteViewParams vp;
+  vp.view_fraction = 0.5;
+  RouteGeometry g = makeRouteGeometry(rec.width, rec.height, rec.fx, vp);
+  g.cx = rec.cx;
+  g.cy = rec.cy;
+  return g;
+}
+
 wayfinder::PinholeCamera cameraWithHfov(double hfov_deg) {
   wayfinder::PinholeCamera c;
   c.width = 640;
@@ -277,12 +287,8 @@ TEST(RouteHeading, WideQueryCameraFindsTurnAcrossScanRange) {
   const wayfinder::PinholeCamera rec = cameraWithHfov(61.7), wide = cameraWithHfov(120.0);
   std::vector<cv::Mat> panos;
   for (int i = 0; i < 5; ++i) panos.push_back(scene(2048, 512, 300 + i));
-  RouteViewParams vp;
-  vp.view_fraction = 0.5;
   Route r;
-  r.geom = makeRouteGeometry(rec.width, rec.height, rec.fx, vp);
-  r.geom.cx = rec.cx;
-  r.geom.cy = rec.cy;
+  r.geom = halfViewGeometry(rec);
   for (size_t i = 0; i < panos.size(); ++i) {
     const cv::Mat im = cylinderView(panos[i], rec, 0.0);
     const auto d = routeHogAt(im, r.geom, 0.5 * im.cols);
@@ -314,4 +320,99 @@ TEST(RouteHeading, WideQueryCameraFindsTurnAcrossScanRange) {
   narrow.setQueryCamera(cameraWithHfov(20.0));
   EXPECT_THROW(narrow.process(cylinderView(panos[0], cameraWithHfov(20.0), 0.0)),
                wayfinder::InputError);
+}
+
+namespace {
+
+// A corridor 2.4 m wide and 2.6 m high ending in a wall 15 m ahead, each surface with its own
+// smooth texture (25 px per metre), rendered by ray casting from a camera at `pos` (x right,
+// y down, z along the corridor) turned right by yaw_deg; `depth` gets the z-depth, metres.
+struct Corridor {
+  std::vector<cv::Mat> tex;  // end wall, left, right, floor, ceiling
+  explicit Corridor(int seed) {
+    for (int k = 0; k < 5; ++k) tex.push_back(scene(1024, 256, seed * 10 + k));
+  }
+  cv::Mat render(const wayfinder::PinholeCamera& cam, double yaw_deg, const Eigen::Vector3d& pos,
+                 cv::Mat* depth) const {
+    cv::Mat out(cam.height, cam.width, CV_8UC3);
+    if (depth) depth->create(cam.height, cam.width, CV_32F);
+    const double a = yaw_deg * M_PI / 180.0, ca = std::cos(a), sa = std::sin(a);
+    for (int v = 0; v < cam.height; ++v) {
+      for (int u = 0; u < cam.width; ++u) {
+        const double x = (u - cam.cx) / cam.fx, y = (v - cam.cy) / cam.fy;
+        const Eigen::Vector3d d(ca * x + sa, y, -sa * x + ca);  // z-depth = t
+        double best = 1e9;
+        int surf = -1;
+        auto hit = [&](int k, double t) {
+          if (t > 1e-6 && t < best) best = t, surf = k;
+        };
+        if (d.z() > 0) hit(0, (15.0 - pos.z()) / d.z());
+        if (d.x() < 0) hit(1, (-1.2 - pos.x()) / d.x());
+        if (d.x() > 0) hit(2, (1.2 - pos.x()) / d.x());
+        if (d.y() > 0) hit(3, (1.3 - pos.y()) / d.y());
+        if (d.y() < 0) hit(4, (-1.3 - pos.y()) / d.y());
+        const Eigen::Vector3d p = pos + best * d;
+        double s = 0, t = 0;
+        if (surf == 0) s = p.x(), t = p.y();
+        if (surf == 1 || surf == 2) s = p.z(), t = p.y();
+        if (surf >= 3) s = p.z(), t = p.x();
+        const cv::Mat& tx = tex[surf];
+        const int tu =
+            ((static_cast<int>(std::floor(s * 25.0 + 512)) % tx.cols) + tx.cols) % tx.cols;
+        const int tv =
+            ((static_cast<int>(std::floor(t * 25.0 + 128)) % tx.rows) + tx.rows) % tx.rows;
+        out.at<cv::Vec3b>(v, u) = tx.at<cv::Vec3b>(tv, tu);
+        if (depth) depth->at<float>(v, u) = static_cast<float>(best);
+      }
+    }
+    return out;
+  }
+};
+
+}  // namespace
+
+// A query 0.4 m beside the recorded camera sees the near corridor walls shifted by up to ~15
+// degrees, the end wall by ~1.5: a rotation-only scan is pulled off the turn, the parallax-
+// aware scan (the place's depth, yaw with lateral offset) finds it.
+TEST(RouteHeading, ParallaxScanUndoesLateralOffset) {
+  const wayfinder::PinholeCamera rec = cameraWithHfov(61.7), wide = cameraWithHfov(120.0);
+  Route r;
+  r.geom = halfViewGeometry(rec);
+  r.geom.depth_width = r.geom.desc_width / 2;
+  r.geom.depth_height = r.geom.desc_height / 2;
+  const Corridor corridor(7);
+  cv::Mat depth;
+  const cv::Mat im = corridor.render(rec, 0.0, Eigen::Vector3d::Zero(), &depth);
+  const auto h = routeHogAt(im, r.geom, 0.5 * im.cols);
+  const auto t = routeThumbAt(im, r.geom, 0.5 * im.cols);
+  const auto z = routeInvDepthAt(depth, r.geom);
+  ASSERT_EQ(z.size(), static_cast<size_t>(r.geom.depth_dim()));
+  r.places.push_back(RoutePlace{});
+  r.hog = h;
+  r.thumbs = t;
+  r.inv_depth = z;
+  ASSERT_TRUE(r.hasDepth());
+  // A round trip keeps the depth grid.
+  const fs::path path = tempDir("route_depth") / "r.wfroute";
+  writeRoute(path.string(), r);
+  const Route b = readRoute(path.string());
+  EXPECT_EQ(b.inv_depth, r.inv_depth);
+  EXPECT_EQ(b.geom.depth_width, r.geom.depth_width);
+  double rot_worst = 0.0;
+  for (const auto& [lateral, turn] : std::vector<std::pair<double, double>>{
+           {0.4, 0.0}, {-0.4, 10.0}, {0.4, -15.0}, {0.25, 20.0}, {0.0, 8.0}}) {
+    RouteLocalizerParams lp;
+    lp.seq.ds = 1;
+    RouteLocalizer loc(b, lp);
+    loc.setQueryCamera(wide);
+    // The camera looks `turn` to the left of the recorded view: turn right by `turn`.
+    const cv::Mat q = corridor.render(wide, -turn, Eigen::Vector3d(lateral, 0.0, 0.0), nullptr);
+    const RouteFix f = loc.process(q);
+    ASSERT_TRUE(f.heading_valid);
+    EXPECT_TRUE(f.parallax);
+    EXPECT_NEAR(f.heading_deg, turn, 2.0) << "lateral " << lateral << " turn " << turn;
+    EXPECT_NEAR(f.lateral_m, lateral, 0.2) << "lateral " << lateral << " turn " << turn;
+    rot_worst = std::max(rot_worst, std::abs(f.rotation_heading_deg - turn));
+  }
+  EXPECT_GT(rot_worst, 4.0);  // the rotation-only scan is fooled (why the depth is stored)
 }

@@ -42,7 +42,11 @@ struct RouteGeometry {
   int patch_size = 8;                     ///< thumbnail patch-normalization side, px
   vision::HogParams hog;                  ///< HOG parameters
   int hog_dim = 0;                        ///< floats per HOG descriptor
+  /// Inverse-depth grid of each place's view (RGB-D routes; 0 x 0 when the route has no
+  /// depth): the HOG view at half resolution, 1/z in 1/m, 0 where there was no reading.
+  int depth_width = 0, depth_height = 0;
   int thumb_dim() const { return thumb_width * thumb_height; }
+  int depth_dim() const { return depth_width * depth_height; }
 };
 
 /// Derives the geometry of views of `view_fraction` cut from width x height images.
@@ -71,8 +75,24 @@ struct ViewWarp {
   /// Per offset: the query is resized by pre_scale * 2^(-level/2) before sampling, so that
   /// the view far off the axis (where a pinhole's pixels grow) is not aliased.
   std::vector<int> level;
-  int out_width = 0, out_height = 0;  ///< size of each resampled view, px
-  std::vector<cv::Mat> map_x, map_y;  ///< per offset (CV_32F); empty: leaves the query
+  int out_width = 0, out_height = 0;          ///< size of each resampled view, px
+  std::vector<cv::Mat> map_x, map_y;          ///< per offset (CV_32F); empty: leaves the query
+  double qfx = 0, qfy = 0, qcx = 0, qcy = 0;  ///< query intrinsics at the given image size
+};
+/// Half-octave level (0..4) to sample a view turned by yaw_deg from (see ViewWarp::level).
+int viewWarpLevel(double yaw_deg);
+/// A query image prepared for resampling: grey, area-averaged to the warp's half-octave
+/// levels (built when first needed). Not thread-safe.
+class QueryLevels {
+ public:
+  QueryLevels(const cv::Mat& image, const ViewWarp& warp);
+  /// The query at level l (0..4): resized by pre_scale * 2^(-l/2).
+  const cv::Mat& at(int l);
+
+ private:
+  cv::Mat grey_;
+  double pre_scale_;
+  std::vector<cv::Mat> levels_;
 };
 /// Maps for `yaw_deg` offsets of a query camera (intrinsics scaled to width x height) into
 /// the route's HOG view (`thumb` false; one extra column each side for the gradients) or
@@ -82,9 +102,50 @@ ViewWarp makeViewWarp(const RouteGeometry& geom, const PinholeCamera& query, int
 /// HOG of each resampled view (empty where the view leaves the query). Thread-safe.
 std::vector<std::vector<float>> routeHogsWarped(const cv::Mat& image, const RouteGeometry& geom,
                                                 const ViewWarp& warp);
+/// The same from prepared levels (which it fills as needed); with `want`, only the offsets
+/// k with want[k] != 0 (the others stay empty).
+std::vector<std::vector<float>> routeHogsWarped(QueryLevels& levels, const RouteGeometry& geom,
+                                                const ViewWarp& warp,
+                                                const std::vector<uint8_t>* want = nullptr);
+
+/// Search of the parallax-aware heading (RGB-D routes): the recorded view's pixels are
+/// placed in 3D by the place's inverse depth and projected into a query camera turned by
+/// yaw and moved by (lateral, forward) metres in the recorded camera's frame (x right,
+/// z forward); near structure then moves with the offset, far structure only with yaw.
+/// Coarse grid (lateral_m x forward_m x yaw0 +- yaw_half_range_deg in yaw_step_deg), then
+/// `refine` rounds around the best: lateral +-lateral_step, yaw +-yaw_step, halved each round.
+/// (Default: a 7 x 9 grid, no refinement: refined steps followed the noise of the HOG cost.)
+struct ParallaxScanParams {
+  std::vector<double> lateral_m = {-0.6, -0.4, -0.2, 0.0, 0.2, 0.4, 0.6};  ///< grid, m
+  std::vector<double> forward_m = {0.0};  ///< forward offsets of the grid, m
+  double yaw_half_range_deg = 10.0;       ///< yaw tried around the rotation-only estimate
+  double yaw_step_deg = 2.5;              ///< yaw step of the grid, degrees
+  int refine = 0;                         ///< refinement rounds
+  double lateral_step_m = 0.25;           ///< first refinement's lateral step, m
+  /// Empty when valid; otherwise what is wrong.
+  std::string validate() const;
+};
+/// Result of parallaxHeading().
+struct ParallaxHeading {
+  bool valid = false;      ///< false: no candidate fitted in the query
+  double yaw_deg = 0.0;    ///< best yaw (right positive, parabolic sub-step)
+  double lateral_m = 0.0;  ///< best lateral offset (query right of the recording: positive)
+  double forward_m = 0.0;  ///< best forward offset
+  float cost = 0.0f;       ///< its mean absolute HOG difference
+  int candidates = 0;      ///< candidates evaluated
+};
+/// Best (yaw, lateral, forward) for `place_hog` / `place_inv_depth` (geom.depth_dim() values)
+/// around yaw0_deg, sampling the query from `levels` with `warp`'s intrinsics.
+ParallaxHeading parallaxHeading(QueryLevels& levels, const RouteGeometry& geom,
+                                const ViewWarp& warp, const float* place_hog,
+                                const float* place_inv_depth, double yaw0_deg,
+                                const ParallaxScanParams& params);
 /// Thumbnails of each resampled view (empty where the view leaves the query). Thread-safe.
 std::vector<std::vector<float>> routeThumbsWarped(const cv::Mat& image, const RouteGeometry& geom,
                                                   const ViewWarp& warp);
+/// Inverse-depth grid (geom.depth_dim() values, row-major) of the centred view of a depth
+/// image (CV_32FC1, metres, 0 = no reading) of the route camera's size.
+std::vector<float> routeInvDepthAt(const cv::Mat& depth_m, const RouteGeometry& geom);
 /// Patch normalization of a float grey image in place: each patch x patch block gets
 /// zero mean and unit standard deviation (flat blocks become 0).
 void patchNormalize(cv::Mat& grey_f32, int patch);
@@ -105,7 +166,10 @@ struct Route {
   std::vector<RoutePlace> places;  ///< in order of travel
   std::vector<float> hog;          ///< places * geom.hog_dim HOG values
   std::vector<float> thumbs;       ///< places * geom.thumb_dim() thumbnail values
+  std::vector<float> inv_depth;    ///< places * geom.depth_dim() inverse depths (may be empty)
   size_t size() const { return places.size(); }
+  bool hasDepth() const { return geom.depth_dim() > 0 && !inv_depth.empty(); }
+  const float* invDepthOf(size_t i) const { return inv_depth.data() + i * geom.depth_dim(); }
   const float* hogOf(size_t i) const { return hog.data() + i * geom.hog_dim; }
   const float* thumbOf(size_t i) const { return thumbs.data() + i * geom.thumb_dim(); }
 };
@@ -116,17 +180,19 @@ struct RouteRecordParams {
   int every_nth = 0;       ///< keep every Nth frame instead; 0: by distance when poses exist,
                            ///< else every frame
   RouteViewParams view;    ///< how views are described
+  bool with_depth = true;  ///< RGB-D folders: store each view's inverse-depth grid
   /// Empty when valid; otherwise what is wrong.
   std::string validate() const;
 };
 
 /// Records a route from a sequence. With every_nth == 0 and ground truth on any frame, keeps
 /// a view every spacing_m of travel (frames without a pose are skipped), else every Nth frame.
+/// A TUM / sim folder (RGB-D) also stores each view's inverse-depth grid.
 /// `show_progress` draws progress on a terminal. Throws InputError / IoError.
 Route recordRoute(const io::ImageFolder& sequence, const RouteRecordParams& params,
                   bool show_progress = false);
 
-/// Writes the .wfroute binary file (version 1). Throws IoError.
+/// Writes the .wfroute binary file (version 3: with the inverse-depth grids). Throws IoError.
 void writeRoute(const std::string& path, const Route& route);
 /// Reads a .wfroute file. Throws IoError if unreadable, InputError if it is not a route file,
 /// has another version, or is truncated or inconsistent.

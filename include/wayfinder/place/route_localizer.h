@@ -23,11 +23,15 @@ struct RouteLocalizerParams {
   double scan_range_deg = 40.0;  ///< heading scan covers +-this, degrees
   double scan_step_deg = 5.0;    ///< heading scan step, degrees
   bool scan_in_matching = true;  ///< difference = min over scan offsets (turn-tolerant)
-  int match_offset_stride = 2;   ///< use every Nth scan offset in matching (>= 1)
-  int exclude = 10;              ///< places excluded around the best for the ratio test
-  int prob_radius = 2;           ///< belief summed over +-this many places for "probability"
-  bool start_at_first = false;   ///< prior: the walker starts at the first place (route start)
-  int start_spread = 3;          ///< with start_at_first: prior uniform over this many places
+  /// RGB-D routes with a query camera: refine the heading by the parallax-aware scan
+  /// (yaw with lateral / forward offset, through the place's depth).
+  bool parallax_heading = true;
+  ParallaxScanParams parallax;  ///< its offsets
+  int match_offset_stride = 2;  ///< use every Nth scan offset in matching (>= 1)
+  int exclude = 10;             ///< places excluded around the best for the ratio test
+  int prob_radius = 2;          ///< belief summed over +-this many places for "probability"
+  bool start_at_first = false;  ///< prior: the walker starts at the first place (route start)
+  int start_spread = 3;         ///< with start_at_first: prior uniform over this many places
   /// Plain SeqSLAM: patch-normalized intensities, constant-velocity lines, no Markov.
   static RouteLocalizerParams plainSeqSlam();
   /// Empty when valid; otherwise what is wrong.
@@ -36,15 +40,18 @@ struct RouteLocalizerParams {
 
 /// Result for one query frame.
 struct RouteFix {
-  int query_index = 0;             ///< index of the query frame in its sequence
-  int place = -1;                  ///< matched route place
-  double probability = 0.0;        ///< Markov belief near the place (1 - ratio without Markov)
-  double confidence = 0.0;         ///< score for precision-recall: higher = more certain
-  double ratio = 1.0;              ///< best / second-best sequence cost outside +-exclude
-  double heading_deg = 0.0;        ///< turn this much (right positive) to face the recorded view
-  bool heading_valid = false;      ///< false when the query is no wider than the recorded view
-  double heading_range_deg = 0.0;  ///< largest scan offset that fitted in the query, degrees
-  double process_ms = 0.0;         ///< wall time of process() for this frame, ms
+  int query_index = 0;                ///< index of the query frame in its sequence
+  int place = -1;                     ///< matched route place
+  double probability = 0.0;           ///< Markov belief near the place (1 - ratio without Markov)
+  double confidence = 0.0;            ///< score for precision-recall: higher = more certain
+  double ratio = 1.0;                 ///< best / second-best sequence cost outside +-exclude
+  double heading_deg = 0.0;           ///< turn this much (right positive) to face the recorded view
+  bool heading_valid = false;         ///< false when the query is no wider than the recorded view
+  double heading_range_deg = 0.0;     ///< largest scan offset that fitted in the query, degrees
+  double rotation_heading_deg = 0.0;  ///< the rotation-only scan's heading (before parallax)
+  bool parallax = false;              ///< heading_deg came from the parallax-aware scan
+  double lateral_m = 0.0;             ///< with parallax: estimated offset right of the route
+  double process_ms = 0.0;            ///< wall time of process() for this frame, ms
 };
 
 /// Localizes query frames along one route. Not thread-safe; one per query stream.
@@ -66,11 +73,17 @@ class RouteLocalizer {
   std::vector<float> differences(const std::vector<std::vector<float>>& query_descs) const;
   /// Query descriptors at the scan offsets; offsets that leave the image are empty.
   std::vector<std::vector<float>> describe(const cv::Mat& image) const;
+  /// The same from prepared levels (query camera set, its warp made for this image size).
+  std::vector<std::vector<float>> describe(const cv::Mat& image, QueryLevels* levels) const;
   /// Heading scan of `place`'s recorded view over query descriptors from describe(): the
   /// best offset (degrees, right positive, parabolic sub-step); *valid false when fewer than
   /// two offsets fit in the query.
   double headingTo(const std::vector<std::vector<float>>& query_descs, int place,
                    bool* valid) const;
+  /// The heading (rotation-only scan, then the parallax-aware one when the route has depth)
+  /// of `image` against `place`, as process() computes it for the matched place; for
+  /// diagnostics (e.g. at the true place). Does not change the localizer's state.
+  RouteFix headingAt(const cv::Mat& image, int place);
   /// Largest scan offset (degrees) for which a view fits in `query_descs`.
   double headingRange(const std::vector<std::vector<float>>& query_descs) const;
   /// The scan offsets, degrees.
@@ -81,11 +94,15 @@ class RouteLocalizer {
   RouteLocalizerParams params_;
   std::vector<double> offsets_deg_;
   std::optional<PinholeCamera> query_camera_;
-  ViewWarp warp_;  // for query_camera_ at the last image size
+  ViewWarp warp_;                // for query_camera_ at the last image size
+  std::vector<uint8_t> hog_q8_;  // the route's HOG as bytes (fast difference vectors)
   SequenceMatcher matcher_;
   MarkovLocalizer markov_;
   int frames_ = 0;
   const float* placeDesc(int i) const;
+  void prepare(const cv::Mat& image);
+  std::vector<uint8_t> matchingOffsets() const;
+  void heading(std::vector<std::vector<float>>& q, QueryLevels* levels, RouteFix& fix) const;
   int dim() const;
 };
 

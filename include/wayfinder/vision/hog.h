@@ -52,4 +52,10 @@ HogDescriptor hogWindow(const HogGradients& gradients, int x0, int y0, int width
 /// Mean absolute difference of two equally long vectors (0 for empty ones).
 float meanAbsDiff(const float* a, const float* b, size_t n);
 
+/// HOG values (in [0, clip]) quantized to bytes, round(v / clip * 255), for fast comparison
+/// of many descriptors (sumAbsDiffU8; one step is clip / 255).
+std::vector<uint8_t> quantizeHog(const float* values, size_t n, float clip);
+/// Sum of absolute differences of two equally long byte vectors (SSE2 psadbw: 16 per step).
+uint32_t sumAbsDiffU8(const uint8_t* a, const uint8_t* b, size_t n);
+
 }  // namespace wayfinder::vision
