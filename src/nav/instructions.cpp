@@ -70,6 +70,8 @@ const char* eventKindName(EventKind kind) {
       return "align";
     case EventKind::kHazard:
       return "hazard";
+    case EventKind::kHeading:
+      return "heading";
   }
   return "unknown";
 }
@@ -95,6 +97,13 @@ nlohmann::json toJson(const GuidanceEvent& e) {
 std::string InstructionParams::validate() const {
   if (!(now_m > 0 && announce_m > now_m)) return "need 0 < now_m < announce_m";
   if (door_clear_m < 0) return "door_clear_m must be >= 0";
+  if (!(lead_s >= 0 && min_now_m > 0 && min_now_m <= now_m))
+    return "need lead_s >= 0 and 0 < min_now_m <= now_m";
+  if (!(correct_deg > 0 && correct_deg < wrong_way_deg && correct_hold_s >= 0 &&
+        correct_every_s >= 0 && correct_settle_s >= 0 && pursuit_m > 0))
+    return "bad heading-correction settings";
+  if (!(arrive_radius_m >= arrive_m && standing_mps >= 0))
+    return "need arrive_radius_m >= arrive_m and standing_mps >= 0";
   if (!(pass_m >= 0 && leg_merge_m >= 0)) return "pass_m and leg_merge_m must be >= 0";
   if (!(reassure_every_m > 0 && reassure_skip_first_m >= 0)) return "bad reassurance distances";
   if (!(off_route_m > back_on_route_m && replan_m >= off_route_m && back_on_route_m > 0))
@@ -130,8 +139,11 @@ void InstructionEngine::setRoute(Route route) {
   off_route_ = false;
   waiting_floor_.reset();
   align_dir_.reset();
+  heading_off_since_.reset();
+  last_stop_dist_.reset();
   // A queued message about the old route is meaningless now.
-  if (pending_ && pending_->event.kind != EventKind::kHazard) {
+  if (pending_ && pending_->event.kind != EventKind::kHazard &&
+      pending_->event.kind != EventKind::kOffRoute) {
     pending_.reset();
     ++dropped_;
   }
@@ -179,6 +191,21 @@ void InstructionEngine::buildDecisions() {
   dest.s = route_.length();
   dest.now_m = p_.now_m;
   decisions_.push_back(dest);
+}
+
+double InstructionEngine::leadDistance(double cap_m) const {
+  return std::min(cap_m, std::max(p_.min_now_m, speed_ * p_.lead_s));
+}
+
+void InstructionEngine::trackSpeed(const PlanPose& pose, TimeNs t) {
+  constexpr double kTauS = 0.5, kMaxMps = 2.5;  // a jump of the estimate is not walking
+  if (last_pose_ && t > last_pose_t_ && last_pose_->floor == pose.floor) {
+    const double dt = nsToSeconds(t - last_pose_t_);
+    const double v = std::min(kMaxMps, (pose.p - last_pose_->p).norm() / dt);
+    speed_ += (1.0 - std::exp(-dt / kTauS)) * (v - speed_);
+  }
+  last_pose_ = pose;
+  last_pose_t_ = t;
 }
 
 std::string InstructionEngine::dist(double m) const {
@@ -244,6 +271,18 @@ void InstructionEngine::release(Candidate c, TimeNs t, std::vector<GuidanceEvent
     const double dur = wordCount(c.event.text) / p_.words_per_s + p_.speech_gap_s;
     busy_until_ = t + sec(dur);
     last_spoken_ = c.event;
+    switch (c.event.kind) {  // things the user acts on: corrections wait until done
+      case EventKind::kTurnNow:
+      case EventKind::kLeg:
+      case EventKind::kOffRoute:
+      case EventKind::kWrongWay:
+      case EventKind::kHeading:
+      case EventKind::kBackOnRoute:
+        last_action_t_ = t;
+        break;
+      default:
+        break;
+    }
   }
   out->push_back(c.event);
 }
@@ -344,6 +383,7 @@ std::vector<GuidanceEvent> InstructionEngine::update(const PlanPose& pose, TimeN
                                                      double position_sigma_m) {
   std::vector<GuidanceEvent> out;
   sigma_ = position_sigma_m;
+  trackSpeed(pose, t);
   // The queued message goes first once the previous one is finished.
   if (pending_ && t >= busy_until_) {
     Candidate c = std::move(*pending_);
@@ -390,13 +430,17 @@ std::vector<GuidanceEvent> InstructionEngine::update(const PlanPose& pose, TimeN
 
   const auto proj = route_.project(pose, s_ - 2.0);
   const double lateral = proj ? proj->lateral : std::numeric_limits<double>::infinity();
+  // Inside a room the route does not use (through a side door): off route at once.
+  const RouteArea* foreign = route_.foreignAreaAt(pose);
 
   // Off route: declare, then ask for a new route; nothing else is said meanwhile.
-  if (lateral > p_.off_route_m || (off_route_ && lateral > p_.back_on_route_m)) {
+  if (foreign || lateral > p_.off_route_m || (off_route_ && lateral > p_.back_on_route_m)) {
     const bool repeat_ok =
         !last_off_route_t_ || nsToSeconds(t - *last_off_route_t_) >= p_.off_route_repeat_s;
-    if (lateral > p_.off_route_m && (!off_route_ || repeat_ok)) {
-      std::string text = "Off route.";
+    if ((foreign || lateral > p_.off_route_m) && (!off_route_ || repeat_ok)) {
+      std::string text = foreign && !foreign->name.empty()
+                             ? "Off route, you are in " + foreign->name + "."
+                             : std::string("Off route.");
       HapticCode h = HapticCode::kStop;
       std::optional<double> bearing;
       if (proj) {
@@ -413,10 +457,14 @@ std::vector<GuidanceEvent> InstructionEngine::update(const PlanPose& pose, TimeN
       if (proj) c.event.distance_m = lateral;
       cands.push_back(std::move(c));
     }
-    if (lateral > p_.replan_m && !replan_requested_) {
+    if ((foreign || lateral > p_.replan_m) && !replan_requested_) {
       replan_requested_ = true;
-      cands.push_back(
-          make(EventKind::kReplan, "Finding a new route.", HapticCode::kNone, kPriorityUrgent, t));
+      // Said unless the off-route message goes with it (one urgent message, not two).
+      const bool said = std::any_of(cands.begin(), cands.end(), [](const Candidate& c) {
+        return c.event.kind == EventKind::kOffRoute;
+      });
+      cands.push_back(make(EventKind::kReplan, said ? "" : "Finding a new route.",
+                           HapticCode::kNone, kPriorityUrgent, t));
     }
     std::stable_sort(cands.begin(), cands.end(), [](const Candidate& a, const Candidate& b) {
       return a.event.priority > b.event.priority;
@@ -429,6 +477,7 @@ std::vector<GuidanceEvent> InstructionEngine::update(const PlanPose& pose, TimeN
     cands.push_back(
         make(EventKind::kBackOnRoute, "Back on route.", HapticCode::kStraight, kPriorityUrgent, t));
     leg_pending_ = true;
+    orient_next_leg_ = true;  // the user faces the route, not along it
   }
 
   s_ = proj->s;
@@ -451,6 +500,8 @@ void InstructionEngine::guideOnRoute(const PlanPose& pose, const RouteProjection
   WF_ASSERT(next_ < decisions_.size(), "destination decision missing");
   Decision& d = decisions_[next_];
   const double remaining = d.s - s_;
+  // "Now" early enough that a user reacting in lead_s turns (or stops) at the point.
+  const double now_m = leadDistance(d.now_m);
 
   // Alignment tick after a turn: the user faces the new leg.
   if (align_dir_ && t <= align_until_ &&
@@ -473,6 +524,33 @@ void InstructionEngine::guideOnRoute(const PlanPose& pose, const RouteProjection
     wrong_way_since_.reset();
   }
 
+  // Heading correction on a leg: the user walks away from the route point ahead (veer, an
+  // over-rotated turn, a wall followed the wrong way). Not near the next turn or the end,
+  // and not before the last instruction has been carried out.
+  if (d.s - s_ > std::max(1.0, now_m + 0.5) && speed_ > 0.2 &&
+      (!last_action_t_ || nsToSeconds(t - *last_action_t_) >= p_.correct_settle_s)) {
+    const Eigen::Vector2d target = route_.pointAt(std::min(s_ + p_.pursuit_m, d.s));
+    const double err = wrapAngle(headingTo(pose.p, target) - pose.yaw);
+    if (std::abs(err) > p_.correct_deg * kDeg && std::abs(err) <= p_.wrong_way_deg * kDeg) {
+      if (!heading_off_since_) heading_off_since_ = t;
+      const bool channel = t >= busy_until_ && !pending_ && cands->empty();
+      if (channel && nsToSeconds(t - *heading_off_since_) >= p_.correct_hold_s &&
+          (!last_correct_t_ || nsToSeconds(t - *last_correct_t_) >= p_.correct_every_s)) {
+        last_correct_t_ = t;
+        heading_off_since_.reset();
+        const std::string text = std::string(err > 0 ? "Bear left, " : "Bear right, ") +
+                                 std::to_string(clockHour(err)) + " o'clock.";
+        Candidate c =
+            make(EventKind::kHeading, text, err > 0 ? HapticCode::kLeft : HapticCode::kRight,
+                 kPriorityInstruction, t);
+        c.event.bearing_rad = err;
+        cands->push_back(std::move(c));
+      }
+    } else {
+      heading_off_since_.reset();
+    }
+  }
+
   const bool minimal = p_.verbosity == Verbosity::kMinimal;
   // Non-urgent messages are composed only when they can be spoken now, so their
   // distances are current.
@@ -488,7 +566,22 @@ void InstructionEngine::guideOnRoute(const PlanPose& pose, const RouteProjection
     return turnPhrase(classifyTurn(dd.angle, p_.turn_words));
   };
 
-  if (d.type == Decision::kDestination && remaining <= p_.arrive_m) {
+  // Arrival: where the user will stop, reacting in lead_s at the current speed, is at the
+  // destination (or the user stands close to it). Not from the arc length alone: level with
+  // the door but across the corridor is not there.
+  const Eigen::Vector2d goal = route_.waypoints.back().p;
+  const double goal_dist = (pose.p - goal).norm();
+  const Eigen::Vector2d stop_at =
+      pose.p + speed_ * p_.lead_s * Eigen::Vector2d(std::cos(pose.yaw), std::sin(pose.yaw));
+  // Passing the destination at a little more than arrive_m, the stop point is closest to it
+  // now: better there than walking on.
+  const double stop_dist = (stop_at - goal).norm();
+  const bool receding =
+      last_stop_dist_ && stop_dist > *last_stop_dist_ && *last_stop_dist_ <= p_.arrive_radius_m;
+  last_stop_dist_ = stop_dist;
+  if (d.type == Decision::kDestination && remaining <= p_.arrive_radius_m + speed_ * p_.lead_s &&
+      (stop_dist <= p_.arrive_m || receding ||
+       (goal_dist <= p_.arrive_radius_m && speed_ < p_.standing_mps))) {
     std::string text = "You have arrived.";
     std::optional<double> bearing;
     for (const auto& lm : route_.landmarks) {
@@ -505,6 +598,22 @@ void InstructionEngine::guideOnRoute(const PlanPose& pose, const RouteProjection
     c.event.bearing_rad = bearing;
     cands->push_back(std::move(c));
     return;
+  }
+
+  // Level with the destination (or past it) but not heading there: turn the user to it.
+  if (d.type == Decision::kDestination && remaining <= leadDistance(p_.arrive_radius_m) &&
+      goal_dist <= p_.announce_m &&
+      (!last_action_t_ || nsToSeconds(t - *last_action_t_) >= p_.correct_settle_s)) {
+    const double bearing = wrapAngle(headingTo(pose.p, goal) - pose.yaw);
+    const TurnClass tc = classifyTurn(bearing, p_.turn_words);
+    if (std::abs(bearing) > p_.correct_deg * kDeg && tc != TurnClass::kStraight) {
+      Candidate c = make(EventKind::kTurnNow, capitalize(turnPhrase(tc)) + " now.", turnHaptic(tc),
+                         kPriorityUrgent, t);
+      c.event.bearing_rad = bearing;
+      c.event.distance_m = goal_dist;
+      cands->push_back(std::move(c));
+      return;
+    }
   }
 
   // Leg start: how far to go, or the turn right away on short legs.
@@ -528,7 +637,7 @@ void InstructionEngine::guideOnRoute(const PlanPose& pose, const RouteProjection
         c.event.distance_m = remaining;
         cands->push_back(std::move(c));
       }
-    } else if (remaining > d.now_m) {
+    } else if (remaining > now_m) {
       d.announced = true;
       std::string text;
       if (d.type == Decision::kDestination)
@@ -546,7 +655,7 @@ void InstructionEngine::guideOnRoute(const PlanPose& pose, const RouteProjection
     }
   }
 
-  if (d.type != Decision::kDestination && remaining <= d.now_m && !d.now_said) {
+  if (d.type != Decision::kDestination && remaining <= now_m && !d.now_said) {
     d.now_said = d.announced = true;
     Candidate c;
     if (d.type == Decision::kFloor) {
@@ -563,7 +672,7 @@ void InstructionEngine::guideOnRoute(const PlanPose& pose, const RouteProjection
     }
     c.event.distance_m = std::max(0.0, remaining);
     cands->push_back(std::move(c));
-  } else if (!d.announced && free && remaining <= p_.announce_m && remaining > d.now_m) {
+  } else if (!d.announced && free && remaining <= p_.announce_m && remaining > now_m) {
     d.announced = true;
     std::string text = d.type == Decision::kDestination
                            ? (route_.destination_name.empty() ? std::string("Destination")

@@ -4,8 +4,17 @@
 #include <cmath>
 #include <limits>
 #include <wayfinder/core/error.h>
+#include <wayfinder/map/floorplan.h>
 
 namespace wayfinder::nav {
+
+bool RouteArea::contains(const Eigen::Vector2d& p) const { return map::pointInPolygon(p, polygon); }
+
+const RouteArea* Route::foreignAreaAt(const PlanPose& pose) const {
+  for (const auto& a : foreign_areas)
+    if (a.floor == pose.floor && a.contains(pose.p)) return &a;
+  return nullptr;
+}
 
 void Route::finalize() {
   cum_s.assign(waypoints.size(), 0.0);

@@ -266,8 +266,44 @@ Route RoutePlanner::buildRoute(const PlanPose& from, const std::vector<int>& pat
     seen.insert(spoken_key(d.name));
     r.landmarks.push_back(lm);
   }
+  addForeignAreas(&r);
   r.finalize();
   return r;
+}
+
+void RoutePlanner::addForeignAreas(Route* r) const {
+  // Enclosed areas (rooms, toilets, lifts, stairs) on the route's floors that no point of
+  // the route lies in: walking into one means the user has left the route. Corridors and
+  // halls are left to the lateral off-route test (a corner cut at a junction is fine).
+  std::vector<std::set<int>> used(plan_.floors().size());
+  std::set<int> floors;
+  constexpr double kStepM = 0.2;
+  for (size_t i = 0; i + 1 < r->waypoints.size(); ++i) {
+    const auto& a = r->waypoints[i];
+    const auto& b = r->waypoints[i + 1];
+    if (a.floor != b.floor || a.floor < 0 || a.floor >= static_cast<int>(used.size())) continue;
+    floors.insert(a.floor);
+    const int n = std::max(1, static_cast<int>(std::ceil((b.p - a.p).norm() / kStepM)));
+    for (int k = 0; k <= n; ++k) {
+      const int area = plan_.areaAt(a.floor, a.p + (b.p - a.p) * (static_cast<double>(k) / n));
+      if (area >= 0) used[a.floor].insert(area);
+    }
+  }
+  for (int f : floors) {
+    const auto& areas = plan_.floors()[f].areas;
+    for (int i = 0; i < static_cast<int>(areas.size()); ++i) {
+      const map::Area& ar = areas[i];
+      if (used[f].count(i) || ar.kind == map::AreaKind::Corridor ||
+          ar.kind == map::AreaKind::Hall || ar.kind == map::AreaKind::Open)
+        continue;
+      RouteArea ra;
+      ra.id = ar.id;
+      ra.name = ar.name;
+      ra.floor = f;
+      ra.polygon = ar.polygon;
+      r->foreign_areas.push_back(std::move(ra));
+    }
+  }
 }
 
 }  // namespace wayfinder::nav

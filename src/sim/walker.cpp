@@ -53,10 +53,19 @@ std::optional<double> spokenTurn(const nav::GuidanceEvent& event) {
     if (then == std::string::npos) return std::nullopt;
     t = t.substr(0, then);
   } else if (event.kind != K::kTurnNow && event.kind != K::kOffRoute &&
-             event.kind != K::kWrongWay) {
+             event.kind != K::kWrongWay && event.kind != K::kHeading) {
     return std::nullopt;
   }
   const double s = 180.0 * kDeg;
+  // A clock position ("Bear left, 11 o'clock."): face that hour, 30 deg per hour.
+  if (const size_t oc = t.find(" o'clock"); oc != std::string::npos) {
+    size_t b = oc;
+    while (b > 0 && std::isdigit(static_cast<unsigned char>(t[b - 1]))) --b;
+    if (b < oc) {
+      const int hour = std::stoi(t.substr(b, oc - b));
+      if (hour >= 1 && hour <= 12) return wrap((12 - hour) * 30.0 * kDeg);
+    }
+  }
   if (t.find("turn around") != std::string::npos) return s;
   if (t.find("sharp left") != std::string::npos) return 0.75 * s;
   if (t.find("sharp right") != std::string::npos) return -0.75 * s;
@@ -101,9 +110,12 @@ void InstructionFollower::act(const nav::GuidanceEvent& e) {
   if (const auto turn = spokenTurn(e)) {
     std::normal_distribution<double> N(0, 1);
     const double sign = *turn >= 0 ? 1.0 : -1.0;
-    // Turns are made relative to where the body faces now.
-    desired_yaw_ = wrap(pose_.yaw + *turn + sign * p_.over_rotate_deg * kDeg +
-                        p_.turn_sd_deg * kDeg * N(rng_));
+    // Turns are made relative to where the body faces now; a small correction ("bear
+    // left, 11 o'clock") is over-rotated and scattered in proportion (a quarter turn: in full).
+    const double scale = std::clamp(std::abs(*turn) / (90.0 * kDeg), 0.5, 1.0);
+    desired_yaw_ =
+        wrap(pose_.yaw + *turn +
+             scale * (sign * p_.over_rotate_deg * kDeg + p_.turn_sd_deg * kDeg * N(rng_)));
   }
 }
 
@@ -136,6 +148,8 @@ int InstructionFollower::blockedBy(const Eigen::Vector2d& a, const Eigen::Vector
     const Eigen::Vector2d q = a + (b - a) * (static_cast<double>(i) / n);
     if (plan_.distanceToWall(floor_, q) < p_.wall_clearance_m && !inDoorway(q)) return -2;
   }
+  // Obstacles: the whole probe keeps the margin (a probe that only checked its tip could
+  // pass a corner the next step then refuses, and the walker would freeze there).
   const auto& obs = plan_.floors()[floor_].obstacles;
   for (size_t i = 0; i < obs.size(); ++i) {
     const auto& poly = obs[i].footprint;
@@ -143,8 +157,11 @@ int InstructionFollower::blockedBy(const Eigen::Vector2d& a, const Eigen::Vector
     for (size_t k = 0; k < poly.size(); ++k) {
       const auto& c = poly[k];
       const auto& d = poly[(k + 1) % poly.size()];
-      if (segmentsCross(a, b, c, d) || map::pointSegmentDistance(b, c, d) < p_.obstacle_margin_m)
-        return static_cast<int>(i);
+      if (segmentsCross(a, b, c, d)) return static_cast<int>(i);
+      for (int j = 1; j <= n; ++j)
+        if (map::pointSegmentDistance(a + (b - a) * (static_cast<double>(j) / n), c, d) <
+            p_.obstacle_margin_m)
+          return static_cast<int>(i);
     }
   }
   return -1;

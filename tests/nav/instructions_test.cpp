@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <nlohmann/json.hpp>
 #include <numbers>
@@ -103,11 +104,11 @@ TEST(InstructionEngine, ScriptedWalkGivesExactSequence) {
       {3.7, "leg", "Go straight 15 metres.", "straight"},
       {8.5, "poi", "Room 305 is on your left.", "none"},
       {14.0, "turn_ahead", "In 6 metres, turn left.", "none"},
-      {18.0, "turn_now", "Turn left now.", "left"},
+      {19.1, "turn_now", "Turn left now.", "left"},  // ~1 s ahead at 1 m/s
       {20.0, "align", "", "tick"},
       {21.1, "leg", "Go straight 15 metres.", "straight"},
       {29.0, "approach", "Room 310 in 6 metres.", "none"},
-      {34.0, "arrived", "You have arrived. Room 310 is on your right.", "stop"},
+      {33.5, "arrived", "You have arrived. Room 310 is on your right.", "stop"},  // stops 1 s on
   };
   ASSERT_EQ(log.size(), expected.size()) << dump(log);
   for (size_t i = 0; i < log.size(); ++i) {
@@ -122,6 +123,9 @@ TEST(InstructionEngine, ScriptedWalkGivesExactSequence) {
 TEST(InstructionEngine, OffRouteDeclaredAt5mReplanAt6mAndRateLimited) {
   InstructionParams p;
   p.preview = false;
+  p.off_route_m = 5.0;  // an outdoor-sized threshold; the indoor default is 2 m
+  p.replan_m = 6.0;
+  p.back_on_route_m = 3.0;
   InstructionEngine engine(lRoute(), p);
   std::vector<std::pair<double, GuidanceEvent>> log;
   // Walk 5 m along, then step sideways (south, facing south) away from the route at 0.5 m/s.
@@ -396,4 +400,142 @@ TEST(InstructionEngine, RejectsBadParams) {
   InstructionParams p;
   p.now_m = 8;  // beyond announce_m
   EXPECT_THROW(InstructionEngine(lRoute(), p), InputError);
+}
+
+namespace {
+
+// Events of a walk along a straight east-west leg with a given heading offset (rad) and
+// lateral offset (m) after x = x_off, at 1 m/s.
+std::vector<GuidanceEvent> offsetWalk(InstructionEngine& engine, double x_off, double yaw_off,
+                                      double t_max) {
+  std::vector<GuidanceEvent> out;
+  PlanPose pose;
+  for (int i = 0; i * 0.1 <= t_max; ++i) {
+    const double t = i * 0.1;
+    pose.yaw = pose.p.x() < x_off ? 0.0 : yaw_off;
+    for (auto& e : engine.update(pose, secondsToNs(t))) out.push_back(e);
+    pose.p += 0.1 * Eigen::Vector2d(std::cos(pose.yaw), std::sin(pose.yaw));
+  }
+  return out;
+}
+
+}  // namespace
+
+TEST(InstructionEngine, TurnNowLeadsByReactionTimeAtTheWalkersSpeed) {
+  // "Turn left now" is said lead_s (1 s) before the turn at the measured speed, capped at
+  // now_m (2 m) and floored at min_now_m: slow walkers hear it closer to the corner.
+  for (const double speed : {0.5, 1.0, 1.5, 3.0}) {
+    InstructionEngine engine(lRoute());
+    double at = -1;
+    for (int i = 0; i * 0.1 < 40.0 / speed && at < 0; ++i) {
+      const double t = i * 0.1;
+      PlanPose pose;
+      pose.p = {std::min(20.0, speed * t), 0.0};
+      for (const auto& e : engine.update(pose, secondsToNs(t)))
+        if (e.kind == EventKind::kTurnNow) at = 20.0 - pose.p.x();
+    }
+    EXPECT_NEAR(at, std::min(2.0, speed * 1.0), 0.1 * speed + 0.16) << "speed " << speed;
+  }
+}
+
+TEST(InstructionEngine, EnteringARoomTheRouteDoesNotUseIsOffRoute) {
+  Route r = lRoute();
+  RouteArea room;
+  room.id = "r302";
+  room.name = "Room 302";
+  room.polygon = {{8, -4}, {12, -4}, {12, -1}, {8, -1}};
+  r.foreign_areas = {room};
+  r.finalize();
+  InstructionParams p;
+  p.preview = false;
+  InstructionEngine engine(r, p);
+  std::vector<std::pair<double, GuidanceEvent>> log;
+  PlanPose pose;
+  for (int i = 0; i <= 200; ++i) {  // east to x = 10, then south through the room's door
+    const double t = i * 0.1;
+    pose.p = t <= 10 ? Eigen::Vector2d(t, 0) : Eigen::Vector2d(10, -(t - 10) * 0.5);
+    pose.yaw = t <= 10 ? 0.0 : -std::numbers::pi / 2;
+    for (auto& e : engine.update(pose, secondsToNs(t))) log.push_back({pose.p.y(), e});
+    if (pose.p.y() < -1.1) {
+      EXPECT_TRUE(engine.replanRequested()) << pose.p.y();
+    }
+    if (pose.p.y() < -2.5) break;
+  }
+  EXPECT_EQ(r.foreignAreaAt(pose), &r.foreign_areas[0]);
+  // Said inside the room (1 m from the route: far within the 2 m lateral threshold), as
+  // soon as the message before it is finished.
+  const auto off = std::find_if(
+      log.begin(), log.end(), [](const auto& l) { return l.second.kind == EventKind::kOffRoute; });
+  ASSERT_NE(off, log.end());
+  EXPECT_LT(off->first, -1.0);
+  EXPECT_GT(off->first, -2.0);
+  EXPECT_EQ(off->second.text, "Off route, you are in Room 302. Turn around.");
+}
+
+TEST(InstructionEngine, IndoorOffRouteAt2mAndHeadingCorrections) {
+  InstructionParams p;
+  p.preview = false;
+  {
+    // Drifting 40 deg to the right: a correction toward the route before it is 1 m off,
+    // as a clock position; repeated at most every correct_every_s.
+    Route r;
+    r.waypoints = {wp(0, 0), wp(40, 0)};
+    r.finalize();
+    InstructionEngine engine(r, p);
+    const auto ev = offsetWalk(engine, 5.0, -40.0 * std::numbers::pi / 180, 12.0);
+    std::vector<GuidanceEvent> corr;
+    for (const auto& e : ev)
+      if (e.kind == EventKind::kHeading) corr.push_back(e);
+    ASSERT_FALSE(corr.empty());
+    ASSERT_TRUE(corr[0].bearing_rad);
+    EXPECT_EQ(corr[0].text,
+              "Bear left, " + std::to_string(clockHour(*corr[0].bearing_rad)) + " o'clock.");
+    EXPECT_GT(*corr[0].bearing_rad, 40.0 * std::numbers::pi / 180);  // toward the route
+    EXPECT_LT(nsToSeconds(corr[0].t_ns), 6.6);  // 1 s after the drift began, < 1 m off
+    EXPECT_EQ(corr[0].haptic, HapticCode::kLeft);
+    for (size_t i = 1; i < corr.size(); ++i)
+      EXPECT_GE(nsToSeconds(corr[i].t_ns - corr[i - 1].t_ns), p.correct_every_s - 1e-9);
+  }
+  {
+    // Walking parallel 1.5 m beside the route is not yet off route; 2 m is.
+    Route r;
+    r.waypoints = {wp(0, 0), wp(40, 0)};
+    r.finalize();
+    InstructionEngine engine(r, p);
+    std::optional<double> off_at;
+    PlanPose pose;
+    for (int i = 0; i <= 300 && !off_at; ++i) {
+      const double t = i * 0.1;
+      pose.p = {t, std::min(t, 10.0) * 0.25};  // lateral grows to 2.5 m by x = 10
+      for (const auto& e : engine.update(pose, secondsToNs(t)))
+        if (e.kind == EventKind::kOffRoute) off_at = pose.p.y();
+    }
+    ASSERT_TRUE(off_at);
+    EXPECT_NEAR(*off_at, 2.0, 0.06);
+  }
+}
+
+TEST(InstructionEngine, ArrivesOnlyNearTheDestination) {
+  // Level with the end of the route but 1.8 m beside it (not yet off route): no arrival.
+  Route r;
+  r.waypoints = {wp(0, 0), wp(10, 0)};
+  r.destination_name = "Room 305";
+  r.finalize();
+  InstructionParams p;
+  p.preview = false;
+  InstructionEngine engine(r, p);
+  PlanPose pose;
+  for (int i = 0; i <= 150; ++i) {
+    pose.p = {std::min(10.0, i * 0.1), std::min(1.8, i * 0.1 * 0.18)};
+    engine.update(pose, secondsToNs(i * 0.1));
+  }
+  EXPECT_FALSE(engine.arrived());
+  // Stepping over to the door: arrived.
+  pose.yaw = -std::numbers::pi / 2;
+  for (int i = 0; i <= 20 && !engine.arrived(); ++i) {
+    pose.p.y() = std::max(0.0, 1.8 - 0.05 * i);
+    engine.update(pose, secondsToNs(15.1 + i * 0.1));
+  }
+  EXPECT_TRUE(engine.arrived());
+  EXPECT_LT(pose.p.y(), 1.8);
 }

@@ -41,6 +41,55 @@ TEST(Walker, TurnsOnlyOnActions) {
       *ws::spokenTurn(event(K::kTurnAhead, "Turn right, then in 2 metres, turn left.")), -kPi / 2);
   EXPECT_FALSE(ws::spokenTurn(event(K::kPoi, "Room 305 is on your left.")));
   EXPECT_FALSE(ws::spokenTurn(event(K::kOffRoute, "Off route. The route is ahead.")));
+  // Heading corrections name a clock position: 30 deg per hour.
+  EXPECT_NEAR(*ws::spokenTurn(event(K::kHeading, "Bear left, 11 o'clock.")), kPi / 6, 1e-12);
+  EXPECT_NEAR(*ws::spokenTurn(event(K::kHeading, "Bear right, 2 o'clock.")), -kPi / 3, 1e-12);
+  EXPECT_FALSE(ws::spokenTurn(event(K::kPoi, "Room 305 at 2 o'clock.")));
+}
+
+TEST(Walker, DoesNotFreezeBetweenABenchAndAWall) {
+  // The office bench (x 10.5-13, y 10.55-11) stands 0.55 m off the core wall (y = 10): a
+  // walker shorelining west along the wall into that gap used to freeze at its corner (the
+  // cane checked only its tip; the step then refused). It must keep moving.
+  const auto plan = office();
+  nav::PlanPose start;
+  start.p = {14.0, 10.5};
+  start.yaw = std::numbers::pi + 0.3;  // west, a little toward the wall
+  ws::InstructionFollower w(plan, 0, start, ws::WalkerParams{}, 5);
+  w.hear(event(nav::EventKind::kLeg, "Go straight 10 metres."), 0.0);
+  double moved_last_5s = 0;
+  Eigen::Vector2d prev = w.pose().p;
+  for (int k = 1; k <= 200; ++k) {
+    w.step(k * 0.1, 0.1);
+    if (k > 150) moved_last_5s += (w.pose().p - prev).norm();
+    prev = w.pose().p;
+  }
+  EXPECT_GT(moved_last_5s, 2.0);
+}
+
+TEST(Trial, GroundTruthBatchMostlyArrives) {
+  // Guidance and walker alone (true pose): 5 random trials per building with people, 20 in
+  // all. Before the lead-timed cues, heading corrections, indoor off-route threshold and
+  // predictive arrival 5 of these 20 arrived (17 after); now at least 16 must (issue target: 95 %).
+  int ok = 0;
+  std::string failed;
+  for (const char* b : {"office", "library", "station", "corridor_repetitive"}) {
+    const auto plan = wayfinder::map::loadFloorPlan(std::string(WAYFINDER_SOURCE_DIR) +
+                                                    "/data/buildings/" + b + ".json");
+    const auto ends = ws::randomTrialEnds(plan, 5, 1, 8.0, 30.0);
+    for (int i = 0; i < 5; ++i) {
+      ws::TrialParams p;
+      p.from = ends[i].from;
+      p.to = ends[i].to;
+      p.seed = 1 + i;
+      p.people = 5;
+      p.localize = "gt";
+      const ws::TrialResult r = ws::runTrial(plan, p);
+      ok += r.success;
+      if (!r.success) failed += nlohmann::json(ws::toJson(r)).dump() + "\n";
+    }
+  }
+  EXPECT_GE(ok, 16) << failed;
 }
 
 TEST(Walker, StaysInsideWalls) {

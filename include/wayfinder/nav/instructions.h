@@ -32,6 +32,7 @@ enum class EventKind {
   kUncertain,     ///< "Position uncertain."
   kAlign,         ///< haptic-only tick: heading now within align_deg of the new leg
   kHazard,        ///< obstacle / step warning from perception (jumps the queue)
+  kHeading,       ///< heading correction on a leg: "Bear left, 11 o'clock."
 };
 /// Stable snake_case name ("turn_now", ...), used in JSON.
 const char* eventKindName(EventKind kind);
@@ -60,33 +61,49 @@ enum class Verbosity { kMinimal, kNormal, kDetailed };
 
 /// Timings and wording; defaults from GUIDANCE.md.
 struct InstructionParams {
-  double announce_m = 6.0;    ///< announce a turn this far ahead, m
-  double now_m = 2.0;         ///< "turn left now" this far before the turn, m
+  double announce_m = 6.0;  ///< announce a turn this far ahead, m
+  double now_m = 2.0;       ///< "turn left now" at most this far before the turn, m
+  /// "Turn now" and "You have arrived" are said this long before the point at the user's
+  /// measured walking speed (a user acts on a short cue after about a second), s.
+  double lead_s = 1.0;
+  double min_now_m = 0.3;     ///< ... but never closer to the point than this, m
   double door_clear_m = 0.5;  ///< a turn just after a doorway: "now" once this far through it, m
   double pass_m = 1.0;        ///< a turn is passed this far beyond it along the route, m
   double leg_merge_m = 2.0;   ///< legs shorter than announce_m + this start with the turn, m
   double reassure_every_m = 10.0;      ///< remaining distance on long legs about this often, m
   double reassure_skip_first_m = 4.0;  ///< no reassurance in the first metres of a leg, m
-  double off_route_m = 5.0;            ///< declare off route this far from it, m
-  double replan_m = 6.0;               ///< ask for a new route this far from it, m
-  double back_on_route_m = 3.0;        ///< off-route state ends within this distance, m
+  double off_route_m = 2.0;            ///< declare off route this far from it (indoors), m
+  double replan_m = 3.0;               ///< ask for a new route this far from it, m
+  double back_on_route_m = 1.0;        ///< off-route state ends within this distance, m
   double off_route_repeat_s = 10.0;    ///< off-route / wrong-way at most this often, s
   double wrong_way_deg = 120.0;        ///< heading this far from the route direction is wrong, deg
   double wrong_way_hold_s = 2.0;       ///< ... for at least this long, s
-  double poi_range_m = 5.0;            ///< announce landmarks within this distance, m
-  double poi_abeam_m = 1.5;            ///< ... when within this arc length of abeam, m
-  double poi_min_gap_s = 20.0;         ///< at most one landmark announcement per this time, s
-  double poi_same_gap_s = 60.0;        ///< the same landmark not again within this time, s
-  double arrive_m = 1.0;               ///< arrived within this remaining distance, m
-  double align_deg = 15.0;             ///< tick when heading is this close to the new leg, deg
-  double align_window_s = 10.0;        ///< look for alignment this long after a turn, s
-  double words_per_s = 2.5;            ///< speech rate used to estimate message length, 1/s
-  double speech_gap_s = 0.5;           ///< silence after each message, s
-  double stale_s = 6.0;                ///< queued info/leg messages older than this are dropped, s
-  double hazard_stale_s = 3.0;         ///< queued hazards older than this are dropped, s
-  double uncertain_sigma_m = 1.5;      ///< position sigma above which distances get "about", m
-  bool clock_positions = false;        ///< landmarks as "at 2 o'clock" instead of left/right
-  bool preview = true;                 ///< say the route summary first
+  /// Heading corrections on a leg: the direction to the route point pursuit_m ahead differs
+  /// from the user's heading by more than correct_deg for correct_hold_s: "Bear left,
+  /// 11 o'clock." (at most every correct_every_s, not within correct_settle_s of an action).
+  double correct_deg = 30.0;
+  double correct_hold_s = 1.0;
+  double correct_every_s = 4.0;
+  double correct_settle_s = 3.0;
+  double pursuit_m = 2.0;
+  double poi_range_m = 5.0;      ///< announce landmarks within this distance, m
+  double poi_abeam_m = 1.5;      ///< ... when within this arc length of abeam, m
+  double poi_min_gap_s = 20.0;   ///< at most one landmark announcement per this time, s
+  double poi_same_gap_s = 60.0;  ///< the same landmark not again within this time, s
+  /// "You have arrived" when the user, reacting in lead_s at the current speed, will stop
+  /// within arrive_m of the destination, m ...
+  double arrive_m = 0.6;
+  double arrive_radius_m = 1.0;    ///< ... or stands (below standing_mps) within this of it, m
+  double standing_mps = 0.3;       ///< slower than this counts as standing, m/s
+  double align_deg = 15.0;         ///< tick when heading is this close to the new leg, deg
+  double align_window_s = 10.0;    ///< look for alignment this long after a turn, s
+  double words_per_s = 2.5;        ///< speech rate used to estimate message length, 1/s
+  double speech_gap_s = 0.5;       ///< silence after each message, s
+  double stale_s = 6.0;            ///< queued info/leg messages older than this are dropped, s
+  double hazard_stale_s = 3.0;     ///< queued hazards older than this are dropped, s
+  double uncertain_sigma_m = 1.5;  ///< position sigma above which distances get "about", m
+  bool clock_positions = false;    ///< landmarks as "at 2 o'clock" instead of left/right
+  bool preview = true;             ///< say the route summary first
   Verbosity verbosity = Verbosity::kNormal;
   TurnWordParams turn_words;
   DistanceWordParams distance_words;
@@ -159,6 +176,9 @@ class InstructionEngine {
   void guideOnRoute(const PlanPose& pose, const RouteProjection& proj, TimeNs t,
                     std::vector<Candidate>* cands);
   void checkLandmarks(const PlanPose& pose, TimeNs t, std::vector<Candidate>* cands);
+  /// Distance before a point at which "now" is said at the current speed, capped at cap_m.
+  double leadDistance(double cap_m) const;
+  void trackSpeed(const PlanPose& pose, TimeNs t);
 
   Route route_;
   InstructionParams p_;
@@ -175,6 +195,11 @@ class InstructionEngine {
   std::optional<double> align_dir_;
   TimeNs align_until_ = 0;
   double sigma_ = 0.0;
+  double speed_ = 0.0;  ///< smoothed walking speed, m/s
+  std::optional<PlanPose> last_pose_;
+  TimeNs last_pose_t_ = 0;
+  std::optional<TimeNs> heading_off_since_, last_correct_t_, last_action_t_;
+  std::optional<double> last_stop_dist_;  ///< where the user would stop, to the destination, m
   TimeNs busy_until_ = 0;
   std::optional<Candidate> pending_;
   std::optional<GuidanceEvent> last_spoken_;

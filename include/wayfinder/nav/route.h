@@ -37,6 +37,17 @@ struct RouteLandmark {
   double s = 0.0;  ///< arc length along the route where it is abeam, m (set by finalize)
 };
 
+/// A room or other area beside the route that the route does not pass through; a user
+/// inside one has left the route ("entered an area the route does not use").
+struct RouteArea {
+  std::string id;    ///< floor-plan area id
+  std::string name;  ///< spoken name, may be empty ("Room 302")
+  int floor = 0;
+  std::vector<Eigen::Vector2d> polygon;  ///< outline, m, plan frame
+  /// True if p lies inside the outline.
+  bool contains(const Eigen::Vector2d& p) const;
+};
+
 /// Where a pose lies relative to the route.
 struct RouteProjection {
   double s = 0.0;        ///< arc length of the closest point, m
@@ -50,6 +61,7 @@ struct RouteProjection {
 struct Route {
   std::vector<RouteWaypoint> waypoints;
   std::vector<RouteLandmark> landmarks;
+  std::vector<RouteArea> foreign_areas;   ///< areas near the route that it does not use
   std::string destination_name;           ///< spoken, e.g. "Room 305"
   std::vector<std::string> floor_labels;  ///< spoken label per floor index ("4"); empty: index
   std::vector<double> cum_s;              ///< arc length at each waypoint, m (set by finalize)
@@ -67,6 +79,8 @@ struct Route {
   std::optional<RouteProjection> project(const PlanPose& pose, double min_s = -1e18) const;
   /// Spoken label of floor index i ("4").
   std::string floorLabel(int floor) const;
+  /// The foreign area containing the pose, or nullptr.
+  const RouteArea* foreignAreaAt(const PlanPose& pose) const;
   /// Position at arc length s (m) and the floor there.
   Eigen::Vector2d pointAt(double s, int* floor = nullptr) const;
 };

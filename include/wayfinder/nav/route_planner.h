@@ -49,6 +49,8 @@ class RoutePlanner {
   std::vector<int> search(const PlanPose& from, int goal, double* cost) const;
   Route buildRoute(const PlanPose& from, const std::vector<int>& nodes,
                    const map::Destination& dest) const;
+  /// Fills Route::foreign_areas: enclosed areas on the route's floors it does not pass through.
+  void addForeignAreas(Route* r) const;
 
   const map::FloorPlan& plan_;
   RoutePlannerParams p_;
