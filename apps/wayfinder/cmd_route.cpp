@@ -44,6 +44,8 @@ struct RouteCliOptions {
   float step_penalty = -1.0f, change_penalty = -1.0f, markov_power = -1.0f;
   int no_double_stop = -1;
   int parallax = 1;  // parallax-aware heading on RGB-D routes
+  int norm_window = 0;
+  double norm_window_m = -1.0;
   double parallax_yaw = -1.0, parallax_yaw_step = -1.0;
   int parallax_refine = -1;
   std::vector<double> parallax_lateral, parallax_forward;
@@ -86,6 +88,8 @@ wp::RouteLocalizerParams methodParams(const std::string& name, const RouteCliOpt
   if (o.no_double_stop >= 0) p.seq.dp.no_double_stop = o.no_double_stop != 0;
   if (o.markov_power > 0) p.markov.power = o.markov_power;
   p.parallax_heading = o.parallax != 0;
+  if (o.norm_window > 0) p.seq.norm_window = o.norm_window;
+  if (o.norm_window_m >= 0) p.norm_window_m = o.norm_window_m;
   if (o.parallax_yaw >= 0) p.parallax.yaw_half_range_deg = o.parallax_yaw;
   if (o.parallax_yaw_step > 0) p.parallax.yaw_step_deg = o.parallax_yaw_step;
   if (o.parallax_refine >= 0) p.parallax.refine = o.parallax_refine;
@@ -286,6 +290,11 @@ void addCommand_route(CLI::App& app) {
     c->add_option("--markov-power", opts->markov_power, "Markov likelihood (best/cost)^power");
     c->add_option("--parallax", opts->parallax,
                   "1: parallax-aware heading on RGB-D routes (default); 0: rotation-only scan");
+    c->add_option("--norm-window", opts->norm_window,
+                  "local normalization window, places (default 10)");
+    c->add_option(
+        "--norm-window-m", opts->norm_window_m,
+        "... widened to this much route when places have distances (default 30 m; 0 off)");
     c->add_option("--parallax-yaw", opts->parallax_yaw,
                   "parallax scan: yaw tried around the rotation-only heading, +-degrees");
     c->add_option("--parallax-yaw-step", opts->parallax_yaw_step, "parallax scan: yaw step");

@@ -20,6 +20,16 @@ RouteLocalizerParams RouteLocalizerParams::plainSeqSlam() {
   return p;
 }
 
+SeqSlamParams RouteLocalizerParams::seqFor(const Route& route) const {
+  SeqSlamParams s = seq;
+  if (norm_window_m > 0.0 && route.size() > 1 && route.places.back().distance_m > 0.0) {
+    const double spacing = route.places.back().distance_m / static_cast<double>(route.size() - 1);
+    const double w = std::ceil(norm_window_m / spacing);
+    if (w > s.norm_window) s.norm_window = static_cast<int>(std::min(w, 1e6));
+  }
+  return s;
+}
+
 std::string RouteLocalizerParams::validate() const {
   if (std::string why = seq.validate(); !why.empty()) return why;
   if (std::string why = markov.validate(); !why.empty()) return why;
@@ -28,13 +38,14 @@ std::string RouteLocalizerParams::validate() const {
   if (match_offset_stride < 1) return "match_offset_stride must be >= 1";
   if (exclude < 0 || prob_radius < 0) return "exclude and prob_radius must be >= 0";
   if (start_spread < 1) return "start_spread must be >= 1";
+  if (!(norm_window_m >= 0.0) || !std::isfinite(norm_window_m)) return "norm_window_m must be >= 0";
   return parallax.validate();
 }
 
 RouteLocalizer::RouteLocalizer(const Route& route, const RouteLocalizerParams& params)
     : route_(route),
       params_(params),
-      matcher_(static_cast<int>(std::max<size_t>(route.size(), 1)), params.seq),
+      matcher_(static_cast<int>(std::max<size_t>(route.size(), 1)), params.seqFor(route)),
       markov_(static_cast<int>(std::max<size_t>(route.size(), 1)), params.markov) {
   if (const std::string why = params.validate(); !why.empty()) throw InputError(why);
   if (route.size() < 1) throw InputError("route has no places");

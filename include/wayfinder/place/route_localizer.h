@@ -26,12 +26,18 @@ struct RouteLocalizerParams {
   /// RGB-D routes with a query camera: refine the heading by the parallax-aware scan
   /// (yaw with lateral / forward offset, through the place's depth).
   bool parallax_heading = true;
+  /// Local normalization over at least this much route (when the places have travelled
+  /// distances): places recorded every metre indoors are nearly alike over seq.norm_window
+  /// of them, and their spread is then noise. 0: seq.norm_window places only.
+  double norm_window_m = 30.0;
   ParallaxScanParams parallax;  ///< its offsets
   int match_offset_stride = 2;  ///< use every Nth scan offset in matching (>= 1)
   int exclude = 10;             ///< places excluded around the best for the ratio test
   int prob_radius = 2;          ///< belief summed over +-this many places for "probability"
   bool start_at_first = false;  ///< prior: the walker starts at the first place (route start)
   int start_spread = 3;         ///< with start_at_first: prior uniform over this many places
+  /// seq with norm_window widened to norm_window_m of `route` (mean place spacing).
+  SeqSlamParams seqFor(const Route& route) const;
   /// Plain SeqSLAM: patch-normalized intensities, constant-velocity lines, no Markov.
   static RouteLocalizerParams plainSeqSlam();
   /// Empty when valid; otherwise what is wrong.
