@@ -154,6 +154,14 @@ TEST(RouteRecord, TumClipByGroundTruthDistance) {
   ASSERT_TRUE(fine.places.back().p_world.has_value());
   EXPECT_GT(fine.places.back().distance_m, 0.01 * (fine.size() - 1) - 1e-9);
   EXPECT_NEAR(fine.geom.fx, 535.4, 1e-9);
+  // An RGB-D folder: each view's inverse depth (a seated desk scene: 0.5-5 m mostly).
+  ASSERT_TRUE(fine.hasDepth());
+  ASSERT_EQ(fine.inv_depth.size(), fine.size() * fine.geom.depth_dim());
+  int in_range = 0;
+  for (float v : fine.inv_depth) in_range += v > 0.2f && v < 2.0f;
+  EXPECT_GT(in_range, static_cast<int>(fine.inv_depth.size()) / 2);
+  p.with_depth = false;
+  EXPECT_FALSE(recordRoute(seq, p).hasDepth());
 }
 
 namespace {

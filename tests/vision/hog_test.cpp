@@ -2,7 +2,9 @@
 
 #include <wayfinder/core/error.h>
 #include <wayfinder/vision/hog.h>
+#include <cstdlib>
 #include <opencv2/imgproc.hpp>
+#include <vector>
 
 namespace wv = wayfinder::vision;
 
@@ -68,4 +70,25 @@ TEST(Hog, MeanAbsDiff) {
   const float a[5] = {1, 2, 3, 4, 5}, b[5] = {1, 0, 3, 8, 0};
   EXPECT_FLOAT_EQ(wv::meanAbsDiff(a, b, 5), (2.0f + 4.0f + 5.0f) / 5.0f);
   EXPECT_FLOAT_EQ(wv::meanAbsDiff(a, b, 0), 0.0f);
+}
+
+TEST(Hog, ByteSadMatchesFloatDifference) {
+  // 37 values: two 16-byte SSE2 steps and a tail of 5.
+  std::vector<float> a(37), b(37);
+  for (int i = 0; i < 37; ++i) {
+    a[i] = 0.2f * static_cast<float>((i * 7) % 37) / 36.0f;
+    b[i] = 0.2f * static_cast<float>((i * 11 + 3) % 37) / 36.0f;
+  }
+  const std::vector<uint8_t> qa = wv::quantizeHog(a.data(), a.size(), 0.2f);
+  const std::vector<uint8_t> qb = wv::quantizeHog(b.data(), b.size(), 0.2f);
+  EXPECT_EQ(qa[0], 0);
+  EXPECT_EQ(wv::quantizeHog(std::vector<float>{0.2f, 0.3f, -0.1f}.data(), 3, 0.2f),
+            (std::vector<uint8_t>{255, 255, 0}));  // clamped
+  uint32_t expect = 0;
+  for (int i = 0; i < 37; ++i) expect += static_cast<uint32_t>(std::abs(qa[i] - qb[i]));
+  EXPECT_EQ(wv::sumAbsDiffU8(qa.data(), qb.data(), qa.size()), expect);
+  // As a mean difference it is within half a quantization step of the float one.
+  const float bytes = wv::sumAbsDiffU8(qa.data(), qb.data(), 37) * (0.2f / 255.0f) / 37.0f;
+  EXPECT_NEAR(bytes, wv::meanAbsDiff(a.data(), b.data(), 37), 0.5f * 0.2f / 255.0f);
+  EXPECT_EQ(wv::sumAbsDiffU8(qa.data(), qb.data(), 0), 0u);
 }
