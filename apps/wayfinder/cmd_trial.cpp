@@ -22,7 +22,7 @@ namespace ws = wayfinder::sim;
 namespace {
 
 struct TrialArgs {
-  std::string building = "office", from, to, localize = "slam", trace, map;
+  std::string building = "office", from, to, localize = "slam", trace, map, obstacles = "off";
   int people = 5, n = 20, sign_every = 2, slam_restart_after = 3;
   uint64_t seed = 1;
   double fps = 10, max_time = 0, min_m = 8, max_m = 30, veer = 6, speed = 1.0;
@@ -41,6 +41,9 @@ ws::TrialParams params(const TrialArgs& a) {
   p.walker.veer_deg = a.veer;
   p.walker.speed_mps = a.speed;
   p.walker.follow = !a.ignore;
+  if (a.obstacles != "on" && a.obstacles != "off")
+    throw wayfinder::InputError("--obstacles must be on or off");
+  p.obstacles.enabled = a.obstacles == "on";
   return p;
 }
 
@@ -58,7 +61,8 @@ void summaryLine(const ws::TrialResult& r) {
   std::fprintf(stderr,
                "trial: %s %s -> %s (%s), seed %llu, %d people: %s, %.1f s, walked %.1f m "
                "(optimal %.1f m), %.2f m from the goal, %d instructions, %d replans, %d "
-               "near-collisions, %d obstacle contacts; localization RMSE %.3f m (max %.3f m), "
+               "near-collisions, %d cane contacts, %d collisions (%d body, %d steps; %d "
+               "hazard warnings, %d stop/veer cues); localization RMSE %.3f m (max %.3f m), "
                "%d of %d frames lost (%d SLAM re-initializations, %d relocalizations, %d "
                "restarts); OCR %d reads (%d wrong), %d of %d number signs passed "
                "within 2 m read; %.1f s CPU, %.1f s wall\n",
@@ -66,8 +70,10 @@ void summaryLine(const ws::TrialResult& r) {
                static_cast<unsigned long long>(r.seed), r.people,
                r.success ? "SUCCESS" : (r.stopped ? "FAILED (stopped too far)" : "FAILED"),
                r.time_s, r.path_m, r.optimal_m, r.final_distance_m, r.instructions, r.replans,
-               r.near_collisions, r.obstacle_collisions, r.locRmse(), r.loc_max_m, r.lost_frames,
-               r.frames, r.slam_reinits, r.slam_relocalizations, r.slam_restarts, r.ocr_reads, r.ocr_wrong, r.signs_read, r.signs_passed, r.cpu_s, r.wall_s);
+               r.near_collisions, r.obstacle_collisions, r.collisions, r.body_collisions,
+               r.step_falls, r.hazard_warnings, r.hazard_cues, r.locRmse(), r.loc_max_m,
+               r.lost_frames, r.frames, r.slam_reinits, r.slam_relocalizations, r.slam_restarts,
+               r.ocr_reads, r.ocr_wrong, r.signs_read, r.signs_passed, r.cpu_s, r.wall_s);
 }
 
 void runOne(const TrialArgs& a) {
@@ -102,10 +108,13 @@ void runBatch(const TrialArgs& a) {
   const auto ends = ws::randomTrialEnds(plan, a.n, a.seed, a.min_m, a.max_m);
   wayfinder::ProgressReporter progress("trials", a.n);
   if (!a.json)
-    std::printf("%3s %-14s %-14s %4s %7s %7s %7s %5s %5s %5s %8s %6s %4s\n", "#", "from", "to",
-                "ok", "time_s", "path_m", "opt_m", "instr", "near", "obst", "loc_rmse", "signs",
-                "lost");
-  int ok = 0, passed = 0, read = 0, near = 0, obst = 0;
+    std::printf("%3s %-14s %-14s %4s %7s %7s %7s %5s %5s %5s %5s %5s %8s %6s %4s\n", "#", "from",
+                "to", "ok", "time_s", "path_m", "opt_m", "instr", "near", "cane", "coll", "cues",
+                "loc_rmse", "signs", "lost");
+  int ok = 0, passed = 0, read = 0, near = 0, obst = 0, coll = 0, body = 0, falls = 0, cues = 0;
+  int warns = 0;
+  double t_ratio = 0, ocpu = 0;
+  long frames = 0;
   double sq = 0, cpu = 0, wall = 0, time = 0, ratio = 0;
   long n_loc = 0;
   for (int i = 0; i < a.n; ++i) {
@@ -119,6 +128,14 @@ void runBatch(const TrialArgs& a) {
     read += r.signs_read;
     near += r.near_collisions;
     obst += r.obstacle_collisions;
+    coll += r.collisions;
+    body += r.body_collisions;
+    falls += r.step_falls;
+    cues += r.hazard_cues;
+    warns += r.hazard_warnings;
+    ocpu += r.obstacle_cpu_s;
+    frames += r.frames;
+    t_ratio += r.optimal_m > 0 ? r.time_s * p.walker.speed_mps / r.optimal_m : 1.0;
     sq += r.loc_sq_sum;
     n_loc += r.loc_n;
     cpu += r.cpu_s;
@@ -132,10 +149,11 @@ void runBatch(const TrialArgs& a) {
     } else {
       char signs[16];
       std::snprintf(signs, sizeof(signs), "%d/%d", r.signs_read, r.signs_passed);
-      std::printf("%3d %-14s %-14s %4s %7.1f %7.1f %7.1f %5d %5d %5d %8.3f %6s %4d\n", i,
-                  r.from.c_str(), r.to.c_str(), r.success ? "yes" : "NO", r.time_s, r.path_m,
+      std::printf("%3d %-14s %-14s %4s %7.1f %7.1f %7.1f %5d %5d %5d %5d %5d %8.3f %6s %4d\n",
+                  i, r.from.c_str(), r.to.c_str(), r.success ? "yes" : "NO", r.time_s, r.path_m,
                   r.optimal_m, r.instructions, r.near_collisions, r.obstacle_collisions,
-                  r.locRmse(), signs, r.lost_frames);
+                  r.collisions, r.hazard_cues, r.locRmse(), signs, r.lost_frames);
+      for (const auto& c : r.collision_log) std::printf("      collision: %s\n", c.c_str());
     }
     std::fflush(stdout);
     progress.update(i + 1);
@@ -152,6 +170,12 @@ void runBatch(const TrialArgs& a) {
                plan.name().c_str(), a.people, static_cast<unsigned long long>(a.seed), ok, a.n,
                100.0 * ok / a.n, time / a.n, ratio / a.n, near, obst, rmse, n_loc, read, passed,
                ocr, cpu, wall);
+  std::fprintf(a.json ? stderr : stdout,
+               "collisions %d (body %d, steps crossed unwarned %d), cane contacts %d, "
+               "near-collisions with people %d; obstacle cues %s: %d warnings, %d stop/veer cues "
+               "spoken, perception %.1f ms CPU per frame; time / (optimal / speed) %.2f\n",
+               coll, body, falls, obst, near, a.obstacles.c_str(), warns, cues,
+               frames ? 1000.0 * ocpu / frames : 0.0, t_ratio / a.n);
 }
 
 void common(CLI::App* c, TrialArgs* a) {
@@ -178,6 +202,10 @@ void common(CLI::App* c, TrialArgs* a) {
   c->add_option("--veer", a->veer, "walker veer, deg (1 sigma)")->capture_default_str();
   c->add_option("--speed", a->speed, "walker mean speed, m/s")->capture_default_str();
   c->add_flag("--ignore", a->ignore, "the walker ignores every instruction (walks straight on)");
+  c->add_option("--obstacles", a->obstacles,
+                "on: a chest depth camera -> obstacle pipeline -> hazard warnings and "
+                "stop/veer cues (issue 9); off: none")
+      ->capture_default_str();
 }
 
 }  // namespace

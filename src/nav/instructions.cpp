@@ -308,7 +308,9 @@ void InstructionEngine::submit(Candidate c, TimeNs t, std::vector<GuidanceEvent>
     release(std::move(c), t, out);
     return;
   }
-  if (!pending_ || c.event.priority >= pending_->event.priority) {
+  // The arrival is said once (arrived_ is set): a queued hazard never drops it.
+  if (!pending_ || c.event.priority >= pending_->event.priority ||
+      c.event.kind == EventKind::kArrived) {
     if (pending_) onDropped(*pending_);
     pending_ = std::move(c);
   } else {
@@ -355,10 +357,16 @@ bool InstructionEngine::stale(const Candidate& c, TimeNs t) const {
 
 void InstructionEngine::pushHazard(const std::string& text, TimeNs t_ns,
                                    std::optional<double> bearing_rad,
-                                   std::optional<double> distance_m) {
-  Candidate c = make(EventKind::kHazard, text, HapticCode::kStop, kPriorityHazard, t_ns);
+                                   std::optional<double> distance_m, HapticCode haptic,
+                                   bool interrupt) {
+  Candidate c = make(EventKind::kHazard, text, haptic, kPriorityHazard, t_ns);
+  c.event.interrupt = interrupt;
   c.event.bearing_rad = bearing_rad;
   c.event.distance_m = distance_m;
+  if (pending_ && pending_->event.kind == EventKind::kArrived) {
+    ++dropped_;  // the arrival goes first (it is generated once)
+    return;
+  }
   if (pending_) onDropped(*pending_);
   pending_ = std::move(c);  // released at the next update once the channel is free
 }
@@ -385,7 +393,7 @@ std::vector<GuidanceEvent> InstructionEngine::update(const PlanPose& pose, TimeN
   sigma_ = position_sigma_m;
   trackSpeed(pose, t);
   // The queued message goes first once the previous one is finished.
-  if (pending_ && t >= busy_until_) {
+  if (pending_ && (t >= busy_until_ || pending_->event.interrupt)) {
     Candidate c = std::move(*pending_);
     pending_.reset();
     if (stale(c, t)) {

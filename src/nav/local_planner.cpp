@@ -37,6 +37,8 @@ std::string LocalPlannerParams::validate() const {
   if (!(goal_tolerance_m > 0 && lookahead_m > 0 && straight_deg > 0)) return "bad tolerances";
   if (!(subgoal_change_m > 0 && cluster_radius_m > 0)) return "bad subgoal/cluster distances";
   if (max_subgoals < 1) return "max_subgoals must be >= 1";
+  if (!(scan_length_m > 0 && scan_max_deg >= 0 && scan_step_deg > 0 && scan_side_deg >= 0))
+    return "bad heading scan";
   return {};
 }
 
@@ -177,6 +179,50 @@ LocalPlan LocalPlanner::plan(const PolarHeightMap& map, double goal_bearing_deg)
   if (!map.valid() || !im.free(start)) {
     im.last = out;
     return out;  // no floor, or something within the user's radius: stop
+  }
+  if (p.scan_first) {
+    // Cost: the turn away from the route's direction, plus scan_side_deg for going round on
+    // the other side than last time (no flip-flopping round an obstacle).
+    const double last_side = im.last.found && std::abs(im.last.heading_deg) >= p.straight_deg
+                                 ? (im.last.heading_deg > 0 ? 1.0 : -1.0)
+                                 : 0.0;
+    auto cost = [&](double h) {
+      const double side = std::abs(h) >= p.straight_deg ? (h > 0 ? 1.0 : -1.0) : 0.0;
+      return std::abs(h - goal_bearing_deg) +
+             (last_side != 0 && side == -last_side ? p.scan_side_deg : 0.0);
+    };
+    std::optional<double> best;
+    double len = p.scan_length_m;
+    const int n = static_cast<int>(std::floor(p.scan_max_deg / p.scan_step_deg + 1e-9));
+    for (const double l : {p.scan_length_m, 0.6 * p.scan_length_m}) {  // near: shorter
+      for (int i = -n; i <= n; ++i) {
+        const double h = i * p.scan_step_deg;
+        if (best && cost(h) >= cost(*best)) continue;
+        const double r = h * M_PI / 180.0;
+        if (segmentFree(start, l * Eigen::Vector2d(std::sin(r), std::cos(r)))) best = h;
+      }
+      if (best) {
+        len = l;
+        break;
+      }
+    }
+    if (!best) {  // no free heading in view: stop (no frontier search in this mode)
+      im.last = out;
+      return out;
+    }
+    {
+      const double r = *best * M_PI / 180.0;
+      out.found = true;
+      out.replanned = true;
+      out.subgoal = len * Eigen::Vector2d(std::sin(r), std::cos(r));
+      out.path = {start, *out.subgoal};
+      out.heading_deg = *best;
+      out.cue = std::abs(out.heading_deg) < p.straight_deg ? LocalCue::kStraight
+                : out.heading_deg > 0                      ? LocalCue::kVeerRight
+                                                           : LocalCue::kVeerLeft;
+      im.last = out;
+      return out;
+    }
   }
   // Candidate subgoals: frontier centres by closeness in direction to the route's waypoint,
   // each moved to the nearest free grid cell.

@@ -56,6 +56,7 @@ std::string TrialParams::validate() const {
   if (auto e = walker.validate(); !e.empty()) return "walker: " + e;
   if (auto e = instructions.validate(); !e.empty()) return "instructions: " + e;
   if (auto e = localization.validate(); !e.empty()) return "localization: " + e;
+  if (auto e = obstacles.validate(); !e.empty()) return "obstacles: " + e;
   return {};
 }
 
@@ -147,6 +148,13 @@ TrialResult runTrial(const map::FloorPlan& plan, const TrialParams& params,
     reader = std::make_unique<vision::DoorSignReader>();
   }
   nav::InstructionEngine engine(route, params.instructions);
+  std::optional<ObstacleCues> cues;
+  if (params.obstacles.enabled) cues.emplace(params.obstacles);
+  CollisionMonitor collisions(plan, floor, params.obstacles.body_radius_m,
+                              params.obstacles.step_min_m);
+  auto bob = [&](double t_s) {
+    return 0.02 * std::sin(2 * std::numbers::pi * 1.8 * t_s) * walker.walking();
+  };
 
   struct SignTruth {
     std::string text;
@@ -170,9 +178,9 @@ TrialResult runTrial(const map::FloorPlan& plan, const TrialParams& params,
     if (k > 0) walker.step(t, dt);
     const nav::PlanPose truth = walker.pose();
     const TimeNs t_ns = secondsToNs(t);
+    collisions.update(t, truth.p, walker.hazards().careful(walker.pathLength()));
     if (use_slam) {
-      const double z = params.eye_height_m + plan.floorOffsetAt(floor, truth.p) +
-                       0.02 * std::sin(2 * std::numbers::pi * 1.8 * t) * walker.walking();
+      const double z = params.eye_height_m + plan.floorOffsetAt(floor, truth.p) + bob(t);
       const SE3 T_world_cam(lookRotation(truth.yaw, params.pitch_rad, 0.0),
                             Eigen::Vector3d(truth.p.x(), truth.p.y(), z));
       const FrameBuffers& fb = world->renderAt(t, T_world_cam);
@@ -236,8 +244,21 @@ TrialResult runTrial(const map::FloorPlan& plan, const TrialParams& params,
     }
     est.floor = floor;
     res.trace.push_back({t, truth.p.x(), truth.p.y(), truth.yaw, est.p.x(), est.p.y()});
+    if (cues) {  // the chest depth camera -> obstacle pipeline -> hazard cues
+      const auto& op = params.obstacles;
+      const double z = op.eye_height_m + plan.floorOffsetAt(floor, truth.p) + bob(t);
+      const FrameBuffers& fb = world->renderAt(
+          t, SE3(lookRotation(truth.yaw, op.pitch_rad, 0.0), {truth.p.x(), truth.p.y(), z}));
+      cv::Mat depth;
+      sensor.depthImage(fb, k).convertTo(depth, CV_32F, 1.0 / sp.depth_noise.depth_scale);
+      const SE3 T_est(lookRotation(est.yaw, op.pitch_rad, 0.0), {est.p.x(), est.p.y(), z});
+      cues->frame(t_ns, depth, cam, T_est,
+                  routeGoalBearingDeg(engine.route(), engine.progress(), est, op.goal_ahead_m),
+                  engine);
+    }
     for (const auto& e : engine.update(est, t_ns, sigma)) {
       TrialEvent te{t, e};
+      if (cues) cues->released(e);
       res.instructions += !e.text.empty();
       walker.hear(e, t);
       if (on_event) on_event(te);
@@ -272,6 +293,17 @@ TrialResult runTrial(const map::FloorPlan& plan, const TrialParams& params,
   res.final_distance_m = (truth.p - goal).norm();
   res.success = res.stopped && res.final_distance_m <= 1.0;
   res.obstacle_collisions = walker.obstacleContacts();
+  res.body_collisions = collisions.bodyCollisions();
+  res.step_falls = collisions.stepFalls();
+  res.collisions = res.body_collisions + res.step_falls;
+  res.collision_log = collisions.log();
+  res.walker_stops = walker.hazards().stops();
+  res.walker_veers = walker.hazards().veers();
+  if (cues) {
+    res.hazard_warnings = cues->warningsSaid();
+    res.hazard_cues = cues->cuesSaid();
+    res.obstacle_cpu_s = cues->cpuSeconds();
+  }
   res.localized_after_s = loc.localizedAfterS();
   for (const auto& sg : signs) {
     if (sg.min_dist > params.sign_pass_m) continue;
@@ -304,6 +336,15 @@ nlohmann::json toJson(const TrialResult& r) {
                    {"replans", r.replans},
                    {"near_collisions", r.near_collisions},
                    {"obstacle_collisions", r.obstacle_collisions},
+                   {"collisions", r.collisions},
+                   {"body_collisions", r.body_collisions},
+                   {"step_falls", r.step_falls},
+                   {"collision_log", r.collision_log},
+                   {"hazard_warnings", r.hazard_warnings},
+                   {"hazard_cues", r.hazard_cues},
+                   {"walker_stops", r.walker_stops},
+                   {"walker_veers", r.walker_veers},
+                   {"obstacle_cpu_s", r3(r.obstacle_cpu_s)},
                    {"frames", r.frames},
                    {"lost_frames", r.lost_frames},
                    {"slam_restarts", r.slam_restarts},

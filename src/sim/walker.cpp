@@ -41,6 +41,7 @@ std::string WalkerParams::validate() const {
   if (!(probe_m > 0.05)) return "probe_m must be > 0.05";
   if (!(probe_step_deg > 0 && probe_step_deg <= 90)) return "probe_step_deg must be in (0, 90]";
   if (obstacle_margin_m < 0 || wall_clearance_m < 0) return "margins must be >= 0";
+  if (auto e = hazards.validate(); !e.empty()) return "hazards: " + e;
   return {};
 }
 
@@ -79,7 +80,12 @@ std::optional<double> spokenTurn(const nav::GuidanceEvent& event) {
 InstructionFollower::InstructionFollower(const map::FloorPlan& plan, int floor,
                                          const nav::PlanPose& start, const WalkerParams& params,
                                          uint64_t seed)
-    : plan_(plan), floor_(floor), p_(params), rng_(seed * 0x9E3779B97F4A7C15ULL + 7), pose_(start) {
+    : plan_(plan),
+      floor_(floor),
+      p_(params),
+      rng_(seed * 0x9E3779B97F4A7C15ULL + 7),
+      pose_(start),
+      hazard_(params.hazards) {
   if (auto e = p_.validate(); !e.empty()) throw InputError("walker: " + e);
   if (floor < 0 || floor >= static_cast<int>(plan.floors().size()))
     throw InputError("walker: no floor index " + std::to_string(floor));
@@ -103,10 +109,22 @@ void InstructionFollower::act(const nav::GuidanceEvent& e) {
     walking_ = false;
     return;
   }
+  if (e.kind == K::kHazard) {  // obstacle and step cues: sim/walker_hazards.cpp
+    if (!p_.react_to_hazards) return;
+    const bool was_holding = hazard_.holding();
+    if (const auto yaw = hazard_.act(e, pose_.yaw, path_m_, rng_)) {
+      desired_yaw_ = *yaw;
+      veer_ = 0;
+    }
+    walking_ = !hazard_.holding() && (walking_ || was_holding);
+    if (hazard_.holding()) v_ = 0;
+    return;
+  }
   if (e.kind == K::kPreview || e.kind == K::kPoi || e.kind == K::kAlign ||
       e.kind == K::kUncertain || e.kind == K::kReplan || e.text.empty())
     return;
-  walking_ = true;  // any instruction sets the walker going
+  walking_ = true;  // any instruction sets the walker going (and ends a hazard stop)
+  hazard_.resume();
   if (const auto turn = spokenTurn(e)) {
     std::normal_distribution<double> N(0, 1);
     const double sign = *turn >= 0 ? 1.0 : -1.0;
@@ -229,7 +247,8 @@ void InstructionFollower::step(double t_s, double dt_s) {
   yaw_rate_ = dy / dt_s;
   // Slower while turning; the step goes where the body faces.
   const double err = std::abs(wrap(*go - pose_.yaw));
-  const double v_want = speed_ * std::max(0.2, 1.0 + wobble_) * std::max(0.2, std::cos(err));
+  const double v_want = std::min(hazard_.speedCap(path_m_),
+                                 speed_ * std::max(0.2, 1.0 + wobble_) * std::max(0.2, std::cos(err)));
   // People speed up and slow down smoothly (and SLAM's motion model expects it).
   v_ = std::clamp(v_want, v_ - p_.accel_mps2 * dt_s, v_ + p_.accel_mps2 * dt_s);
   const double v = v_;

@@ -122,9 +122,11 @@ class InstructionEngine {
   /// position_sigma_m: 1-sigma position uncertainty, m (0 if unknown).
   std::vector<GuidanceEvent> update(const PlanPose& pose, TimeNs t_ns,
                                     double position_sigma_m = 0.0);
-  /// A hazard from perception; spoken next (ahead of anything queued).
+  /// A hazard from perception; spoken next (ahead of anything queued). With `interrupt`
+  /// ("Stop") it cuts off the message being spoken instead of waiting for it.
   void pushHazard(const std::string& text, TimeNs t_ns, std::optional<double> bearing_rad = {},
-                  std::optional<double> distance_m = {});
+                  std::optional<double> distance_m = {}, HapticCode haptic = HapticCode::kStop,
+                  bool interrupt = false);
   /// Replaces the route (after a re-plan), keeping rate limits; the next update starts it.
   void setRoute(Route route);
   /// The last spoken event, re-released at t_ns (the user asked "repeat").

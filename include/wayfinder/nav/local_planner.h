@@ -56,6 +56,15 @@ struct LocalPlannerParams {
   double subgoal_change_m = 0.7;     ///< replan if the subgoal moved more than this, m
   int max_subgoals = 2;              ///< subgoals tried (best direction first) before "stop"
   double cluster_radius_m = 1.0;     ///< frontier cells within this of a cluster centre join it, m
+  /// Heading scan first (guidance in trials): the straight segment of scan_length_m, among
+  /// headings within +-scan_max_deg every scan_step_deg, that is free and closest in
+  /// direction to the route's waypoint (then the same at 0.6 x the length); none free: not
+  /// found (stop). Frontiers and RRT are not used in this mode.
+  bool scan_first = false;
+  double scan_length_m = 2.5;  ///< m
+  double scan_max_deg = 60.0;  ///< deg
+  double scan_step_deg = 5.0;  ///< deg
+  double scan_side_deg = 20.0;  ///< extra cost of passing on the other side than last plan, deg
   /// Empty when valid; otherwise what is wrong.
   std::string validate() const;
 };

@@ -18,6 +18,7 @@
 #include <wayfinder/map/floorplan.h>
 #include <wayfinder/nav/guide_localization.h>
 #include <wayfinder/nav/instructions.h>
+#include <wayfinder/sim/trial_obstacles.h>
 #include <wayfinder/sim/walker.h>
 
 namespace wayfinder::sim {
@@ -48,6 +49,9 @@ struct TrialParams {
   nav::InstructionParams instructions;
   nav::GuideLocalizationParams localization;  ///< initialize_at_start set by the trial
   bool init_at_start = true;  ///< the start is known (the user starts at a named place)
+  /// Obstacle perception and cues (a chest depth camera; sim/trial_obstacles.h); off by
+  /// default. Collisions are scored either way.
+  TrialObstacleParams obstacles;
   /// Empty when valid; otherwise what is wrong.
   std::string validate() const;
 };
@@ -72,7 +76,15 @@ struct TrialResult {
   int instructions = 0;         ///< spoken messages
   int replans = 0;
   int near_collisions = 0;      ///< people within near_collision_m (once per encounter)
-  int obstacle_collisions = 0;  ///< cane contacts with obstacles (once per encounter)
+  int obstacle_collisions = 0;  ///< cane contacts with obstacles (once per encounter; allowed)
+  int collisions = 0;           ///< body_collisions + step_falls
+  int body_collisions = 0;      ///< the body disc touched an obstacle (once per encounter)
+  int step_falls = 0;           ///< steps crossed without a warning acted on
+  std::vector<std::string> collision_log;  ///< what was hit, when
+  int hazard_warnings = 0;      ///< obstacle / step / person warnings spoken
+  int hazard_cues = 0;          ///< "Stop" / "Veer left|right" / "Go ahead" spoken
+  int walker_stops = 0, walker_veers = 0;  ///< stop and veer cues the walker acted on
+  double obstacle_cpu_s = 0;    ///< obstacle perception's thread CPU (rendering excluded), s
   int frames = 0, lost_frames = 0;
   int slam_restarts = 0;  ///< new SLAM systems started after losses (slam_restart_after)
   int slam_reinits = 0;   ///< new map segments SLAM started itself after losses
@@ -98,7 +110,8 @@ TrialResult runTrial(const map::FloorPlan& plan, const TrialParams& params,
 
 /// {"building","from","to","seed","people","success","stopped","time_s","path_m",
 /// "optimal_m","final_distance_m","instructions","replans","near_collisions",
-/// "obstacle_collisions","frames","lost_frames","loc_rmse_m","loc_max_m","localized_after_s",
+/// "obstacle_collisions","collisions","body_collisions","step_falls","collision_log",
+/// "hazard_warnings","hazard_cues","walker_stops","walker_veers","obstacle_cpu_s","frames","lost_frames","loc_rmse_m","loc_max_m","localized_after_s",
 /// "ocr_reads","ocr_wrong","signs_passed","signs_read","cpu_s","wall_s"}.
 nlohmann::json toJson(const TrialResult& result);
 

@@ -12,6 +12,7 @@
 #include <wayfinder/map/floorplan.h>
 #include <wayfinder/nav/instructions.h>
 #include <wayfinder/nav/route.h>
+#include <wayfinder/sim/walker_hazards.h>
 
 namespace wayfinder::sim {
 
@@ -34,6 +35,8 @@ struct WalkerParams {
   double door_intent_deg = 50.0;  ///< goes through a doorway only aiming within this of across, deg
   double obstacle_margin_m = 0.15;  ///< the cane also stops this close to an obstacle, m
   bool follow = true;  ///< false: walks straight ahead from the start, ignoring everything
+  bool react_to_hazards = true;  ///< acts on obstacle/step cues (sim/walker_hazards.h)
+  HazardReactionParams hazards;  ///< how it reacts to them
   /// Empty when valid; otherwise what is wrong.
   std::string validate() const;
 };
@@ -68,6 +71,8 @@ class InstructionFollower {
   /// Cane contacts with obstacles (furniture, pillars, ...): probe blocked by one, counted
   /// once per obstacle until the walker is 1.5 m away from it again.
   int obstacleContacts() const { return obstacle_contacts_; }
+  /// Its reactions to hazard cues (stops, veers, stepping carefully).
+  const HazardReaction& hazards() const { return hazard_; }
 
  private:
   struct Heard {
@@ -90,6 +95,7 @@ class InstructionFollower {
   std::deque<Heard> heard_;
   std::vector<char> touching_;  ///< per obstacle: contact counted, not yet re-armed
   int obstacle_contacts_ = 0;
+  HazardReaction hazard_;
 };
 
 }  // namespace wayfinder::sim

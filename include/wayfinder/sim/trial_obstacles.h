@@ -1,0 +1,128 @@
+#pragma once
+/// @file Obstacle perception in the closed-loop trials (issue 9): each step a chest depth
+/// camera is rendered from the walker's pose; the frame goes through nav::ObstaclePipeline
+/// (floor -> polar map -> warnings + local plan toward the route a few metres ahead), and
+/// ObstacleCues turns its output into guidance events pushed to the instruction engine
+/// ("Obstacle ahead, 1.5 metres", "Step down ahead, 3 metres", "Veer left", "Stop", "Go
+/// ahead"), most urgent first. CollisionMonitor scores the walker's true pose honestly: its
+/// body (a disc) touching an obstacle, or crossing a step it was not warned of and did not
+/// step carefully over, is a collision. Cane contacts are counted by the walker (allowed).
+
+#include <deque>
+#include <optional>
+#include <opencv2/core/mat.hpp>
+#include <string>
+#include <vector>
+#include <wayfinder/core/camera.h>
+#include <wayfinder/core/se3.h>
+#include <wayfinder/map/floorplan.h>
+#include <wayfinder/nav/instructions.h>
+#include <wayfinder/nav/obstacle.h>
+
+namespace wayfinder::sim {
+
+/// Settings of obstacle perception and cues in a trial.
+struct TrialObstacleParams {
+  bool enabled = false;       ///< run perception and push hazard cues
+  double eye_height_m = 1.4;  ///< the obstacle camera (chest, as the obstacle_course preset), m
+  double pitch_rad = -25.0 * 3.14159265358979323846 / 180.0;  ///< its pitch, rad (down -)
+  double body_radius_m = 0.25;  ///< the walker's body for collisions, m
+  double step_min_m = 0.1;      ///< floor level changes at least this are steps, m
+  double goal_ahead_m = 4.0;    ///< the planner aims at the route this far ahead, m
+  /// The planner inflates obstacles by this (the pipeline's planner.user_radius_m is
+  /// replaced): body 0.25 m + 0.15 m for the walker's imprecision, m
+  double plan_clearance_m = 0.4;
+  /// ... and takes unknown cells nearer than this as free (planner.blind_range_m: the chest
+  /// camera sees the floor from ~1.2 m; what is nearer was seen while approaching), m
+  double plan_blind_m = 1.5;
+  bool plan_scan_first = true;  ///< planner.scan_first: free heading nearest the route first
+  /// planner.unknown_is_free: steer round what is seen (the shadow behind an obstacle and
+  /// the floor outside the view are not in the way; drop-offs are hazards, not unknown)
+  bool plan_unknown_free = true;
+  double plan_scan_max_deg = 30.0;  ///< planner.scan_max_deg: headings inside the view only
+  double stop_ahead_m = 1.3;        ///< "Stop": no way found and an obstacle this close ahead, m
+  double stop_half_width_m = 0.45;  ///< ... within this of the body's forward line, m
+  double veer_min_deg = 15.0;       ///< planned heading beyond this: "Veer left/right", deg
+  double veer_repeat_s = 2.0;       ///< the same veer cue again after this, s
+  double cue_gap_s = 1.5;           ///< any two stop/veer cues at least this far apart, s
+  double stop_wait_s = 1.5;         ///< after "Stop": "Go ahead" / "Veer ..." this much later, s
+  double moving_window_s = 1.0;     ///< cues only while the pose moved ...
+  double moving_min_m = 0.2;        ///< ... at least this far over moving_window_s, m
+  int cue_frames = 2;               ///< a planner cue must hold this many frames to be said
+  double message_stale_s = 2.0;     ///< queued hazard messages older than this are dropped, s
+  nav::ObstacleParams pipeline;
+  /// Empty when valid; otherwise what is wrong.
+  std::string validate() const;
+};
+
+/// Direction of the route `ahead_m` beyond the pose's projection, deg from the pose's
+/// heading, positive = right (the planner's goal bearing).
+double routeGoalBearingDeg(const nav::Route& route, double progress_m, const nav::PlanPose& pose,
+                           double ahead_m);
+
+/// Perception -> guidance events. Not thread-safe.
+class ObstacleCues {
+ public:
+  /// Throws InputError on invalid params.
+  explicit ObstacleCues(const TrialObstacleParams& params);
+  /// One depth frame (CV_32F metres) of the obstacle camera at T_world_cam (the pose the
+  /// system believes, plan frame, z up); pushes at most one message into `engine`.
+  void frame(TimeNs t_ns, const cv::Mat& depth_m, const PinholeCamera& camera,
+             const SE3& T_world_cam, double goal_bearing_deg, nav::InstructionEngine& engine);
+  /// The engine released `event` (call for every released event).
+  void released(const nav::GuidanceEvent& event);
+  /// Warnings and cues released so far.
+  int warningsSaid() const { return warnings_said_; }
+  int cuesSaid() const { return cues_said_; }
+  /// Thread CPU spent in perception, s.
+  double cpuSeconds() const { return cpu_s_; }
+  int frames() const { return frames_; }
+
+ private:
+  struct Msg {
+    std::string text;
+    int rank = 0;  ///< stop 4, step 3, veer / go ahead 2, obstacle / person 1
+    nav::HapticCode haptic = nav::HapticCode::kStop;
+    bool interrupt = false;
+    std::optional<double> bearing_rad, distance_m;
+    TimeNs t_ns = 0;
+  };
+  void queue(Msg m);
+  TrialObstacleParams p_;
+  nav::ObstaclePipeline pipe_;
+  std::vector<Msg> queue_;
+  std::optional<Msg> awaiting_;  ///< pushed, not released yet
+  nav::LocalCue run_cue_ = nav::LocalCue::kStraight;
+  int run_ = 0;
+  nav::LocalCue said_cue_ = nav::LocalCue::kStraight;
+  TimeNs said_t_ = 0;
+  bool stopped_ = false;
+  int blocked_tries_ = 0;  ///< way-round cues given without a plan, in a row
+  std::deque<std::pair<TimeNs, Eigen::Vector3d>> track_;  ///< recent positions (pose given)
+  int warnings_said_ = 0, cues_said_ = 0, frames_ = 0;
+  double cpu_s_ = 0;
+  bool debug_ = false;  ///< WF_TRIAL_DEBUG set: one line per frame on stderr
+};
+
+/// Scores the walker's true pose against the plan's obstacles and steps.
+class CollisionMonitor {
+ public:
+  CollisionMonitor(const map::FloorPlan& plan, int floor, double body_radius_m, double step_min_m);
+  /// The walker is at `p` at t_s; `careful`: it is stepping carefully (warned of a step).
+  void update(double t_s, const Eigen::Vector2d& p, bool careful);
+  int bodyCollisions() const { return body_; }
+  int stepFalls() const { return falls_; }
+  /// "t 12.3 s: body touched pillar_1", "t 15.0 s: stepped down 0.15 m unwarned".
+  const std::vector<std::string>& log() const { return log_; }
+
+ private:
+  const map::FloorPlan& plan_;
+  int floor_;
+  double r_, step_min_;
+  std::vector<char> touching_;
+  std::optional<double> level_;
+  int body_ = 0, falls_ = 0;
+  std::vector<std::string> log_;
+};
+
+}  // namespace wayfinder::sim

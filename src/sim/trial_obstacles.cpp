@@ -1,0 +1,256 @@
+#include <wayfinder/sim/trial_obstacles.h>
+
+#include <time.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <numbers>
+#include <wayfinder/core/error.h>
+
+namespace wayfinder::sim {
+
+namespace {
+
+constexpr double kDeg = std::numbers::pi / 180.0;
+
+double threadCpuSeconds() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return ts.tv_sec + 1e-9 * ts.tv_nsec;
+}
+
+// Stop / veer / go ahead (our planner cues; warnings are the pipeline's texts).
+bool parseCueRank(const std::string& text) {
+  return text == "Stop." || text == "Veer left." || text == "Veer right." || text == "Go ahead.";
+}
+
+double wrap(double a) { return std::atan2(std::sin(a), std::cos(a)); }
+
+const TrialObstacleParams& checked(const TrialObstacleParams& p) {
+  if (auto e = p.validate(); !e.empty()) throw InputError("TrialObstacleParams: " + e);
+  return p;
+}
+
+nav::ObstacleParams pipelineParams(const TrialObstacleParams& p) {
+  nav::ObstacleParams o = p.pipeline;
+  o.planner.user_radius_m = p.plan_clearance_m;
+  o.planner.blind_range_m = p.plan_blind_m;
+  o.planner.scan_first = p.plan_scan_first;
+  o.planner.unknown_is_free = p.plan_unknown_free;
+  o.planner.scan_max_deg = p.plan_scan_max_deg;
+  return o;
+}
+
+}  // namespace
+
+std::string TrialObstacleParams::validate() const {
+  if (!(eye_height_m > 0.3 && eye_height_m < 2.5)) return "eye_height_m must be in (0.3, 2.5)";
+  if (!(body_radius_m > 0) || !(step_min_m > 0)) return "body_radius_m, step_min_m must be > 0";
+  if (!(plan_clearance_m >= 0) || !(plan_blind_m >= 0))
+    return "plan_clearance_m and plan_blind_m must be >= 0";
+  if (!(goal_ahead_m > 0) || !(stop_ahead_m > 0) || !(stop_half_width_m > 0))
+    return "goal_ahead_m, stop_ahead_m, stop_half_width_m must be > 0";
+  if (veer_min_deg < 0 || veer_repeat_s < 0 || cue_gap_s < 0 || stop_wait_s < 0 ||
+      message_stale_s < 0 || !(moving_window_s > 0) || moving_min_m < 0)
+    return "veer_min_deg and the times must be >= 0";
+  if (cue_frames < 1) return "cue_frames must be >= 1";
+  if (auto e = pipeline.validate(); !e.empty()) return "pipeline: " + e;
+  return {};
+}
+
+double routeGoalBearingDeg(const nav::Route& route, double progress_m, const nav::PlanPose& pose,
+                           double ahead_m) {
+  const auto proj = route.project(pose, progress_m - 2.0);
+  const double s = (proj ? proj->s : progress_m) + ahead_m;
+  const Eigen::Vector2d d = route.pointAt(std::min(s, route.length())) - pose.p;
+  if (d.norm() < 1e-6) return 0.0;
+  return -wrap(std::atan2(d.y(), d.x()) - pose.yaw) / kDeg;
+}
+
+ObstacleCues::ObstacleCues(const TrialObstacleParams& params)
+    : p_(checked(params)),
+      pipe_(pipelineParams(params)),
+      debug_(std::getenv("WF_TRIAL_DEBUG") != nullptr) {}
+
+void ObstacleCues::queue(Msg m) {
+  // One planner cue (stop / veer / go ahead) at a time, the newest; one warning per text.
+  auto cue = [](const Msg& x) { return x.rank == 2 || x.rank == 4; };
+  for (auto it = queue_.begin(); it != queue_.end();)
+    if ((cue(m) && cue(*it)) || it->text == m.text)
+      it = queue_.erase(it);
+    else
+      ++it;
+  queue_.push_back(std::move(m));
+}
+
+void ObstacleCues::frame(TimeNs t, const cv::Mat& depth_m, const PinholeCamera& camera,
+                         const SE3& T_world_cam, double goal_bearing_deg,
+                         nav::InstructionEngine& engine) {
+  const double cpu0 = threadCpuSeconds();
+  ++frames_;
+  const nav::ObstacleFrame f =
+      pipe_.process(t, depth_m, camera, {}, goal_bearing_deg, std::nullopt, T_world_cam);
+  for (const auto& w : f.warnings) {
+    Msg m;
+    m.text = w.text;
+    const bool step = w.kind == nav::HazardKind::kStepDown || w.kind == nav::HazardKind::kStepUp;
+    m.rank = step ? 3 : 1;
+    m.bearing_rad = -w.bearing_deg * kDeg;
+    m.distance_m = w.distance_m;
+    m.t_ns = t;
+    queue(std::move(m));
+  }
+  // Is the walker moving (by the pose the system believes)? Cues are for a walker on its way.
+  const Eigen::Vector3d p_now = T_world_cam.translation();
+  track_.emplace_back(t, p_now);
+  while (track_.size() > 2 && nsToSeconds(t - track_[1].first) >= p_.moving_window_s)
+    track_.pop_front();
+  const bool moving = nsToSeconds(t - track_.front().first) >= 0.5 * p_.moving_window_s &&
+                      (p_now - track_.front().second).head<2>().norm() >= p_.moving_min_m;
+  const bool plan_ok = f.floor.valid && f.plan.found;
+  const double since = nsToSeconds(t - said_t_);
+  nav::LocalCue cue = nav::LocalCue::kStraight;
+  if (f.floor.valid) {
+    // Something right ahead of the body (any obstacle, person or step edge)?
+    bool blocked_near = false;
+    for (const auto& h : f.hazards)
+      for (const auto& q : h.points)
+        if (q.y() > 0 && q.y() < p_.stop_ahead_m && std::abs(q.x()) < p_.stop_half_width_m)
+          blocked_near = true;
+    if (!f.plan.found) {
+      cue = blocked_near ? nav::LocalCue::kStop : nav::LocalCue::kStraight;
+    } else if (std::abs(f.plan.heading_deg) >= p_.veer_min_deg) {
+      cue = f.plan.heading_deg > 0 ? nav::LocalCue::kVeerRight : nav::LocalCue::kVeerLeft;
+    }
+  }
+  if (debug_)
+    std::fprintf(stderr,
+                 "obst t %.1f floor %d found %d heading %.0f goal %.0f subgoal %s frontiers %zu "
+                 "hazards %zu cue %s moving %d\n",
+                 nsToSeconds(t), f.floor.valid, f.plan.found, f.plan.heading_deg, goal_bearing_deg,
+                 f.plan.subgoal ? (std::to_string(f.plan.subgoal->x()).substr(0, 5) + "," +
+                                   std::to_string(f.plan.subgoal->y()).substr(0, 5))
+                                      .c_str()
+                                : "-",
+                 f.plan.frontiers.size(), f.hazards.size(), nav::localCueName(cue), moving);
+  run_ = cue == run_cue_ ? run_ + 1 : 1;
+  run_cue_ = cue;
+  Msg m;
+  m.t_ns = t;
+  m.rank = 2;
+  auto veer = [&](bool right, double bearing_rad) {
+    m.text = right ? "Veer right." : "Veer left.";
+    m.haptic = right ? nav::HapticCode::kRight : nav::HapticCode::kLeft;
+    m.bearing_rad = bearing_rad;
+    m.interrupt = true;  // a turn away from something cannot wait for a remark to end
+    said_cue_ = right ? nav::LocalCue::kVeerRight : nav::LocalCue::kVeerLeft;
+  };
+  if (stopped_) {
+    // After "Stop": once the walker has had time to stop, a way on: straight on if the way
+    // ahead is free, the planned side if there is a plan, else toward the route (then the
+    // other side, in turns: the camera may not see the gap from where the walker stands).
+    if (since >= p_.stop_wait_s) {
+      if (plan_ok && std::abs(f.plan.heading_deg) < p_.veer_min_deg) {
+        m.text = "Go ahead.";
+        m.haptic = nav::HapticCode::kStraight;
+        said_cue_ = nav::LocalCue::kStraight;
+      } else if (plan_ok) {
+        veer(f.plan.heading_deg > 0, -f.plan.heading_deg * kDeg);
+      } else {
+        const bool right = (goal_bearing_deg > 0) != (blocked_tries_ % 2 == 1);
+        veer(right, (right ? -30.0 : 30.0) * kDeg);
+        ++blocked_tries_;
+      }
+      stopped_ = false;
+      said_t_ = t;
+      queue(std::move(m));
+    }
+  } else if (moving && run_ >= p_.cue_frames) {
+    if (cue == nav::LocalCue::kStop) {
+      m.text = "Stop.";
+      m.rank = 4;
+      m.interrupt = true;
+      m.haptic = nav::HapticCode::kStop;
+      stopped_ = true;
+      said_cue_ = cue;
+      said_t_ = t;
+      queue(std::move(m));
+    } else if (cue != nav::LocalCue::kStraight &&
+               (since >= p_.veer_repeat_s || (cue != said_cue_ && since >= p_.cue_gap_s))) {
+      veer(cue == nav::LocalCue::kVeerRight, -f.plan.heading_deg * kDeg);
+      said_t_ = t;
+      queue(std::move(m));
+    }
+    if (cue == nav::LocalCue::kStraight) blocked_tries_ = 0;
+  }
+  // Stale messages go; the most urgent queued one is pushed when nothing of ours is waiting
+  // in the engine, or when it outranks what is.
+  queue_.erase(
+      std::remove_if(queue_.begin(), queue_.end(),
+                     [&](const Msg& m) { return nsToSeconds(t - m.t_ns) > p_.message_stale_s; }),
+      queue_.end());
+  if (awaiting_ && nsToSeconds(t - awaiting_->t_ns) > 2 * p_.message_stale_s + 1.0)
+    awaiting_.reset();  // dropped by the engine
+  if (!queue_.empty()) {
+    auto best = std::max_element(queue_.begin(), queue_.end(),
+                                 [](const Msg& a, const Msg& b) { return a.rank < b.rank; });
+    if (!awaiting_ || best->rank > awaiting_->rank) {
+      engine.pushHazard(best->text, t, best->bearing_rad, best->distance_m, best->haptic,
+                        best->interrupt);
+      awaiting_ = *best;
+      awaiting_->t_ns = t;
+      queue_.erase(best);
+    }
+  }
+  cpu_s_ += threadCpuSeconds() - cpu0;
+}
+
+void ObstacleCues::released(const nav::GuidanceEvent& e) {
+  if (e.kind != nav::EventKind::kHazard) return;
+  const bool cue = parseCueRank(e.text);
+  if (cue) said_t_ = std::max(said_t_, e.t_ns);  // cue gaps count from when it is said
+  if (awaiting_ && awaiting_->text == e.text) {
+    (awaiting_->rank == 1 || awaiting_->rank == 3 ? warnings_said_ : cues_said_)++;
+    awaiting_.reset();
+  }
+}
+
+CollisionMonitor::CollisionMonitor(const map::FloorPlan& plan, int floor, double body_radius_m,
+                                   double step_min_m)
+    : plan_(plan), floor_(floor), r_(body_radius_m), step_min_(step_min_m) {
+  if (floor < 0 || floor >= static_cast<int>(plan.floors().size()))
+    throw InputError("CollisionMonitor: no floor index " + std::to_string(floor));
+  touching_.assign(plan.floors()[floor].obstacles.size(), 0);
+}
+
+void CollisionMonitor::update(double t_s, const Eigen::Vector2d& p, bool careful) {
+  const auto& obs = plan_.floors()[floor_].obstacles;
+  char line[160];
+  for (size_t i = 0; i < obs.size(); ++i) {
+    const auto& poly = obs[i].footprint;
+    double d = map::pointInPolygon(p, poly) ? 0.0 : 1e9;
+    for (size_t k = 0; k < poly.size() && d > 0; ++k)
+      d = std::min(d, map::pointSegmentDistance(p, poly[k], poly[(k + 1) % poly.size()]));
+    if (d < r_ && !touching_[i]) {
+      touching_[i] = 1;
+      ++body_;
+      std::snprintf(line, sizeof(line), "t %.1f s: body touched %s (centre %.2f m from it)", t_s,
+                    obs[i].id.c_str(), d);
+      log_.push_back(line);
+    } else if (d > r_ + 0.5) {
+      touching_[i] = 0;
+    }
+  }
+  const double level = plan_.floorOffsetAt(floor_, p);
+  if (level_ && std::abs(level - *level_) >= step_min_ && !careful) {
+    ++falls_;
+    std::snprintf(line, sizeof(line), "t %.1f s: stepped %s %.2f m unwarned", t_s,
+                  level < *level_ ? "down" : "up", std::abs(level - *level_));
+    log_.push_back(line);
+  }
+  level_ = level;
+}
+
+}  // namespace wayfinder::sim

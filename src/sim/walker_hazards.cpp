@@ -1,0 +1,79 @@
+#include <wayfinder/sim/walker_hazards.h>
+
+#include <algorithm>
+#include <cctype>
+#include <cmath>
+#include <limits>
+#include <numbers>
+
+namespace wayfinder::sim {
+
+namespace {
+double wrap(double a) { return std::atan2(std::sin(a), std::cos(a)); }
+bool startsWith(const std::string& s, const char* p) { return s.rfind(p, 0) == 0; }
+}  // namespace
+
+std::string HazardReactionParams::validate() const {
+  if (veer_deg < 0 || veer_deg > 90 || veer_sd_deg < 0) return "veer_deg must be in [0, 90]";
+  if (!(warned_speed_mps > 0) || !(careful_speed_mps > 0)) return "speeds must be > 0";
+  if (warned_for_m < 0 || careful_for_m < 0) return "distances must be >= 0";
+  return {};
+}
+
+HazardCue parseHazardCue(const std::string& text) {
+  std::string t = text;
+  std::transform(t.begin(), t.end(), t.begin(), [](unsigned char c) { return std::tolower(c); });
+  if (startsWith(t, "stop")) return HazardCue::kStop;
+  if (startsWith(t, "go ahead")) return HazardCue::kGoAhead;
+  if (startsWith(t, "veer left")) return HazardCue::kVeerLeft;
+  if (startsWith(t, "veer right")) return HazardCue::kVeerRight;
+  if (startsWith(t, "step")) return HazardCue::kStep;
+  if (startsWith(t, "obstacle") || startsWith(t, "person")) return HazardCue::kObstacle;
+  return HazardCue::kNone;
+}
+
+std::optional<double> HazardReaction::act(const nav::GuidanceEvent& event, double yaw,
+                                          double walked_m, std::mt19937_64& rng) {
+  switch (parseHazardCue(event.text)) {
+    case HazardCue::kStop:
+      holding_ = true;
+      ++stops_;
+      return std::nullopt;
+    case HazardCue::kGoAhead:
+      holding_ = false;
+      return std::nullopt;
+    case HazardCue::kVeerLeft:
+    case HazardCue::kVeerRight: {
+      holding_ = false;
+      ++veers_;
+      const double sign = parseHazardCue(event.text) == HazardCue::kVeerLeft ? 1.0 : -1.0;
+      std::normal_distribution<double> N(0, 1);
+      const double deg = std::max(0.0, p_.veer_deg + p_.veer_sd_deg * N(rng));
+      return wrap(yaw + sign * deg * std::numbers::pi / 180.0);
+    }
+    case HazardCue::kObstacle:
+      ++warnings_;
+      warned_at_m_ = walked_m;
+      return std::nullopt;
+    case HazardCue::kStep:
+      ++warnings_;
+      careful_at_m_ = walked_m;
+      return std::nullopt;
+    case HazardCue::kNone:
+      return std::nullopt;
+  }
+  return std::nullopt;
+}
+
+double HazardReaction::speedCap(double walked_m) const {
+  double cap = std::numeric_limits<double>::infinity();
+  if (warned_at_m_ && walked_m - *warned_at_m_ <= p_.warned_for_m) cap = p_.warned_speed_mps;
+  if (careful(walked_m)) cap = std::min(cap, p_.careful_speed_mps);
+  return cap;
+}
+
+bool HazardReaction::careful(double walked_m) const {
+  return careful_at_m_ && walked_m - *careful_at_m_ <= p_.careful_for_m;
+}
+
+}  // namespace wayfinder::sim

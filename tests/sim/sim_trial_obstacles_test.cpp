@@ -1,0 +1,129 @@
+// Obstacle cues in closed-loop trials (issue 9): the walker reacts only to what it hears;
+// a short corridor with a pillar on the route: without cues its body hits the pillar, with
+// the obstacle pipeline's cues it does not. Collisions and unwarned steps are scored.
+#include <gtest/gtest.h>
+
+#include <nlohmann/json.hpp>
+#include <numbers>
+#include <random>
+#include <string>
+#include <wayfinder/map/floorplan.h>
+#include <wayfinder/sim/trial.h>
+#include <wayfinder/sim/trial_obstacles.h>
+#include <wayfinder/sim/walker_hazards.h>
+
+namespace ws = wayfinder::sim;
+namespace nav = wayfinder::nav;
+namespace wm = wayfinder::map;
+
+namespace {
+
+// A 10 m x 3 m corridor walked along y = 1.5 from x = 0.8 to 9.2; a pillar (0.5 m square)
+// centred on the route at x = 5; a 15 cm step down at x = 8 when `step`.
+wm::FloorPlan pillarCorridor(bool step) {
+  const std::string lower =
+      step
+          ? R"(,{"id":"lower","kind":"corridor","name":"Lower","polygon":[[8,0],[10,0],[10,3],[8,3],[8,0]],"floor_offset_m":-0.15})"
+          : "";
+  const double upper_end = step ? 8.0 : 10.0;
+  const std::string ue = std::to_string(upper_end);
+  const std::string json = R"({"format":"wayfinder-floorplan","version":1,"name":"pillar_corridor",
+   "floors":[{"id":"1","name":"Ground","elevation_m":0,"ceiling_height_m":2.8,
+   "walls":[{"id":"outer","points":[[0,0],[10,0],[10,3],[0,3]],"closed":true,"material":"plaster"}],
+   "areas":[{"id":"upper","kind":"corridor","name":"Corridor","polygon":[[0,0],[)" +
+                           ue + R"(,0],[)" + ue + R"(,3],[0,3],[0,0]]})" + lower + R"(],
+   "doors":[],"corners":[],
+   "obstacles":[{"id":"pillar","kind":"pillar","footprint":[[4.75,1.25],[5.25,1.25],[5.25,1.75],[4.75,1.75],[4.75,1.25]],"height_m":2.8,"material":"plaster"}]}],
+   "graph":{"nodes":[{"id":"a","floor":"1","position":[0.8,1.5],"kind":"destination"},
+                     {"id":"b","floor":"1","position":[9.2,1.5],"kind":"destination"}],
+            "edges":[{"a":"a","b":"b"}]},
+   "destinations":[{"id":"west","name":"West end","kind":"entrance","node":"a"},
+                   {"id":"east","name":"East end","kind":"exit","node":"b"}]})";
+  return wm::FloorPlan::fromJson(json, "pillar_corridor");
+}
+
+ws::TrialParams corridorTrial(bool obstacles, uint64_t seed) {
+  ws::TrialParams p;
+  p.from = "west";
+  p.to = "east";
+  p.localize = "gt";
+  p.people = 0;
+  p.seed = seed;
+  p.start_yaw_sd_deg = 0.0;
+  p.walker.veer_deg = 2.0;  // nearly straight: the pillar is right on the way
+  p.obstacles.enabled = obstacles;
+  return p;
+}
+
+nav::GuidanceEvent hazard(const std::string& text) {
+  nav::GuidanceEvent e;
+  e.kind = nav::EventKind::kHazard;
+  e.text = text;
+  return e;
+}
+
+}  // namespace
+
+TEST(WalkerHazards, ParsesCuesFromWords) {
+  EXPECT_EQ(ws::parseHazardCue("Stop."), ws::HazardCue::kStop);
+  EXPECT_EQ(ws::parseHazardCue("Veer left."), ws::HazardCue::kVeerLeft);
+  EXPECT_EQ(ws::parseHazardCue("Veer right."), ws::HazardCue::kVeerRight);
+  EXPECT_EQ(ws::parseHazardCue("Go ahead."), ws::HazardCue::kGoAhead);
+  EXPECT_EQ(ws::parseHazardCue("Step down ahead, 3 metres"), ws::HazardCue::kStep);
+  EXPECT_EQ(ws::parseHazardCue("Obstacle ahead, 1.5 metres"), ws::HazardCue::kObstacle);
+  EXPECT_EQ(ws::parseHazardCue("Person ahead, slightly right, 2 metres"), ws::HazardCue::kObstacle);
+  EXPECT_EQ(ws::parseHazardCue("Turn left now."), ws::HazardCue::kNone);
+}
+
+TEST(WalkerHazards, StopHoldsVeerTurnsStepSlows) {
+  ws::HazardReaction r;
+  std::mt19937_64 rng(1);
+  EXPECT_FALSE(r.act(hazard("Stop."), 0.0, 0.0, rng));
+  EXPECT_TRUE(r.holding());
+  const auto yaw = r.act(hazard("Veer left."), 0.0, 0.0, rng);
+  ASSERT_TRUE(yaw);
+  EXPECT_GT(*yaw, 5.0 * std::numbers::pi / 180);  // left is + (CCW)
+  EXPECT_LT(*yaw, 40.0 * std::numbers::pi / 180);
+  EXPECT_FALSE(r.holding());  // a veer cue sets it going again
+  EXPECT_TRUE(std::isinf(r.speedCap(1.0)));
+  r.act(hazard("Step down ahead, 3 metres"), 0.0, 10.0, rng);
+  EXPECT_TRUE(r.careful(12.0));
+  EXPECT_LE(r.speedCap(12.0), 0.5);
+  EXPECT_FALSE(r.careful(20.0));  // careful only for the next metres
+}
+
+TEST(CollisionMonitor, BodyTouchAndUnwarnedStep) {
+  const wm::FloorPlan plan = pillarCorridor(true);
+  ws::CollisionMonitor m(plan, 0, 0.25, 0.1);
+  m.update(0.0, {4.0, 1.5}, false);  // 0.75 m from the pillar
+  EXPECT_EQ(m.bodyCollisions(), 0);
+  m.update(0.1, {4.55, 1.5}, false);  // 0.2 m: the body touches
+  m.update(0.2, {4.6, 1.5}, false);   // same encounter
+  EXPECT_EQ(m.bodyCollisions(), 1);
+  m.update(1.0, {7.9, 1.5}, false);
+  m.update(1.1, {8.1, 1.5}, true);  // warned: stepped down carefully
+  EXPECT_EQ(m.stepFalls(), 0);
+  m.update(1.2, {7.9, 1.5}, false);  // back up, unwarned: counted
+  EXPECT_EQ(m.stepFalls(), 1);
+  EXPECT_EQ(m.log().size(), 2u);
+}
+
+TEST(TrialObstacles, CuesKeepTheWalkerOffAPillarOnTheRoute) {
+  const wm::FloorPlan plan = pillarCorridor(false);
+  const ws::TrialResult without = ws::runTrial(plan, corridorTrial(false, 1));
+  EXPECT_GE(without.body_collisions, 1) << nlohmann::json(ws::toJson(without)).dump();
+  const ws::TrialResult with = ws::runTrial(plan, corridorTrial(true, 1));
+  EXPECT_EQ(with.collisions, 0) << nlohmann::json(ws::toJson(with)).dump();
+  // It gets past the pillar to the far end (arrival precision is the guidance's business).
+  EXPECT_LT(with.final_distance_m, 1.5) << nlohmann::json(ws::toJson(with)).dump();
+  EXPECT_GE(with.hazard_warnings, 1);
+  EXPECT_GE(with.walker_veers + with.walker_stops, 1);
+}
+
+TEST(TrialObstacles, StepDownWarnedAndSteppedCarefully) {
+  const wm::FloorPlan plan = pillarCorridor(true);
+  const ws::TrialResult without = ws::runTrial(plan, corridorTrial(false, 2));
+  EXPECT_EQ(without.step_falls, 1) << nlohmann::json(ws::toJson(without)).dump();
+  const ws::TrialResult with = ws::runTrial(plan, corridorTrial(true, 2));
+  EXPECT_EQ(with.collisions, 0) << nlohmann::json(ws::toJson(with)).dump();
+}
