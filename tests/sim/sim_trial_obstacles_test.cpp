@@ -19,21 +19,27 @@ namespace wm = wayfinder::map;
 namespace {
 
 // A 10 m x 3 m corridor walked along y = 1.5 from x = 0.8 to 9.2; a pillar (0.5 m square)
-// centred on the route at x = 5; a 15 cm step down at x = 8 when `step`.
-wm::FloorPlan pillarCorridor(bool step) {
+// centred on the route at x = 5 when `pillar`; a 15 cm step down at x = 8 when `step`.
+wm::FloorPlan pillarCorridor(bool step, bool pillar = true) {
   const std::string lower =
       step
           ? R"(,{"id":"lower","kind":"corridor","name":"Lower","polygon":[[8,0],[10,0],[10,3],[8,3],[8,0]],"floor_offset_m":-0.15})"
           : "";
   const double upper_end = step ? 8.0 : 10.0;
   const std::string ue = std::to_string(upper_end);
-  const std::string json = R"({"format":"wayfinder-floorplan","version":1,"name":"pillar_corridor",
+  const std::string json =
+      R"({"format":"wayfinder-floorplan","version":1,"name":"pillar_corridor",
    "floors":[{"id":"1","name":"Ground","elevation_m":0,"ceiling_height_m":2.8,
    "walls":[{"id":"outer","points":[[0,0],[10,0],[10,3],[0,3]],"closed":true,"material":"plaster"}],
    "areas":[{"id":"upper","kind":"corridor","name":"Corridor","polygon":[[0,0],[)" +
-                           ue + R"(,0],[)" + ue + R"(,3],[0,3],[0,0]]})" + lower + R"(],
+      ue + R"(,0],[)" + ue + R"(,3],[0,3],[0,0]]})" + lower + R"(],
    "doors":[],"corners":[],
-   "obstacles":[{"id":"pillar","kind":"pillar","footprint":[[4.75,1.25],[5.25,1.25],[5.25,1.75],[4.75,1.75],[4.75,1.25]],"height_m":2.8,"material":"plaster"}]}],
+   "obstacles":[)" +
+      (pillar
+           ? std::string(
+                 R"({"id":"pillar","kind":"pillar","footprint":[[4.75,1.25],[5.25,1.25],[5.25,1.75],[4.75,1.75],[4.75,1.25]],"height_m":2.8,"material":"plaster"})")
+           : std::string()) +
+      R"(]}],
    "graph":{"nodes":[{"id":"a","floor":"1","position":[0.8,1.5],"kind":"destination"},
                      {"id":"b","floor":"1","position":[9.2,1.5],"kind":"destination"}],
             "edges":[{"a":"a","b":"b"}]},
@@ -121,7 +127,7 @@ TEST(TrialObstacles, CuesKeepTheWalkerOffAPillarOnTheRoute) {
 }
 
 TEST(TrialObstacles, StepDownWarnedAndSteppedCarefully) {
-  const wm::FloorPlan plan = pillarCorridor(true);
+  const wm::FloorPlan plan = pillarCorridor(true, false);
   const ws::TrialResult without = ws::runTrial(plan, corridorTrial(false, 2));
   EXPECT_EQ(without.step_falls, 1) << nlohmann::json(ws::toJson(without)).dump();
   const ws::TrialResult with = ws::runTrial(plan, corridorTrial(true, 2));
