@@ -143,13 +143,18 @@ void runOnce(const SlamOptions& o) {
   ro.log = [&](const std::string& line) {
     if (!o.quiet) std::fprintf(stderr, "%s\n", line.c_str());
   };
-  wayfinder::slam::DynamicFilterParams dyn;
-  dyn.mode = wayfinder::slam::parseDynamicMode(o.dynamic);
-  dyn.debug_dir = o.debug_dir;
-  if (!o.detector_model.empty())
-    dyn.hog.svm = wayfinder::vision::loadLinearHogModel(o.detector_model).w;
-  auto filter = wayfinder::slam::makeDynamicFilter(dyn, ds.camera());
-  ro.filter = filter;
+  std::shared_ptr<wayfinder::slam::DynamicFeatureFilter> filter;
+  if (o.dynamic == "truth") {  // the simulator's person masks: the ceiling of any filter
+    ro.filter = std::make_shared<wayfinder::slam::TruthMaskFilter>(ds);
+  } else {
+    wayfinder::slam::DynamicFilterParams dyn;
+    dyn.mode = wayfinder::slam::parseDynamicMode(o.dynamic);
+    dyn.debug_dir = o.debug_dir;
+    if (!o.detector_model.empty())
+      dyn.hog.svm = wayfinder::vision::loadLinearHogModel(o.detector_model).w;
+    filter = wayfinder::slam::makeDynamicFilter(dyn, ds.camera());
+    ro.filter = filter;
+  }
   const auto run = wayfinder::slam::runSlam(ds, makeParams(o), ro);
   if (filter) {
     std::vector<double> ms, cpu, flagged;
@@ -353,7 +358,9 @@ void addCommand_slam(CLI::App& app) {
                   "on: a loss in unmapped space starts a new map segment after a few frames; "
                   "off: stay lost until relocalization")
       ->capture_default_str();
-  cmd->add_option("--dynamic", o->dynamic, "reject moving people: off | detect | geometry | both")
+  cmd->add_option("--dynamic", o->dynamic,
+                  "reject moving people: off | detect | geometry | both | truth (the simulator's "
+                  "person masks, for diagnosis)")
       ->capture_default_str();
   cmd->add_option("--debug-dir", o->debug_dir, "write dynamic masks and per-frame statistics here");
   cmd->add_option("--detector-model", o->detector_model,

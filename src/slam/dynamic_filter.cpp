@@ -40,14 +40,17 @@ bool maskAt(const cv::Mat& m, cv::Point2f p) {
   return m.at<uint8_t>(y, x) != 0;
 }
 
-/// Grows the region at the seed's depth (4-connected, |d - seed| <= tol) inside a window;
+/// Grows the region at the seeds' depth (4-connected, |d - seed_d| <= tol) inside `win`;
 /// writes `label` into `labels` for the pixels reached. Returns the pixel count.
-int growRegion(const cv::Mat& depth, cv::Point seed, float seed_d, float tol, int half, int label,
-               cv::Mat* labels) {
-  const cv::Rect win = cv::Rect(seed.x - half, seed.y - half, 2 * half + 1, 2 * half + 1) &
-                       cv::Rect(0, 0, depth.cols, depth.rows);
-  std::vector<cv::Point> stack{seed};
-  labels->at<int>(seed) = label;
+int growRegion(const cv::Mat& depth, const std::vector<cv::Point>& seeds, float seed_d, float tol,
+               cv::Rect win, int label, cv::Mat* labels) {
+  win &= cv::Rect(0, 0, depth.cols, depth.rows);
+  std::vector<cv::Point> stack;
+  for (const auto& q : seeds)
+    if (win.contains(q) && labels->at<int>(q) == 0) {
+      labels->at<int>(q) = label;
+      stack.push_back(q);
+    }
   int n = 0;
   while (!stack.empty()) {
     const cv::Point q = stack.back();
@@ -63,6 +66,37 @@ int growRegion(const cv::Mat& depth, cv::Point seed, float seed_d, float tol, in
     }
   }
   return n;
+}
+
+/// Pixels (CV_8U, 255) whose current surface lies in front of everything the previous frame
+/// saw around where they project: a static scene never shows a point in front of the surface
+/// that was visible along its ray a frame earlier, so these are the leading edges (and, for
+/// people walking towards the camera, the bodies) of moving objects. `R`, `t` map previous to
+/// current camera coordinates; `K` holds work-resolution intrinsics; `prev_min` is the previous
+/// depth min-filtered over 3x3 (so edges do not fire); no reading (0) is no evidence.
+cv::Mat appearedInFront(const cv::Mat& depth, const cv::Mat& prev_min, const cv::Matx33d& R,
+                        const cv::Vec3d& t, const cv::Matx33d& K, double abs_m, double rel) {
+  cv::Mat out = cv::Mat::zeros(depth.size(), CV_8U);
+  const double fx = K(0, 0), fy = K(1, 1), cx = K(0, 2), cy = K(1, 2);
+  const cv::Matx33d Rt = R.t();
+  const cv::Vec3d tb = -(Rt * t);
+  for (int y = 0; y < depth.rows; ++y) {
+    const float* d = depth.ptr<float>(y);
+    uint8_t* o = out.ptr<uint8_t>(y);
+    for (int x = 0; x < depth.cols; ++x) {
+      const double z = d[x];
+      if (!(z > 0)) continue;
+      const cv::Vec3d Pc((x - cx) * z / fx, (y - cy) * z / fy, z);
+      const cv::Vec3d Pp = Rt * Pc + tb;
+      if (Pp[2] <= 0) continue;
+      const int u = static_cast<int>(std::lround(fx * Pp[0] / Pp[2] + cx));
+      const int v = static_cast<int>(std::lround(fy * Pp[1] / Pp[2] + cy));
+      if (u < 0 || v < 0 || u >= prev_min.cols || v >= prev_min.rows) continue;
+      const float dp = prev_min.at<float>(v, u);
+      if (dp > 0.f && Pp[2] < dp - std::max(abs_m, rel * dp)) o[x] = 255;
+    }
+  }
+  return out;
 }
 }  // namespace
 
@@ -104,6 +138,13 @@ std::string MotionConsistencyParams::validate() const {
   if (!(region_moving_fraction >= 0 && region_moving_fraction <= 1))
     return "region_moving_fraction must be in [0, 1]";
   if (work_width_px < 80) return "work_width_px must be >= 80";
+  if (!(dense_abs_m >= 0 && dense_rel >= 0)) return "dense_abs_m and dense_rel must be >= 0";
+  if (dense_min_px < 1 || dense_min_tracks < 0) return "dense_min_px >= 1, dense_min_tracks >= 0";
+  if (!(dense_moving_fraction >= 0 && dense_moving_fraction <= 1))
+    return "dense_moving_fraction must be in [0, 1]";
+  if (carry_frames < 0 || carry_frames > 250) return "carry_frames must be in [0, 250]";
+  if (dense_gap_frames < 0 || dense_gap_frames > 60) return "dense_gap_frames must be in [0, 60]";
+  if (!(carry_radius_m > 0) || veto_radius_px < 0) return "carry_radius_m > 0, veto_radius_px >= 0";
   return {};
 }
 
@@ -160,6 +201,8 @@ MotionResult MotionConsistency::update(const cv::Mat& grey_full, const cv::Mat& 
     r.points.resize(b.size());
     for (size_t i = 0; i < b.size(); ++i) r.points[i] = b[i] * (1.0 / s);
     r.moving.assign(b.size(), 0);
+    std::vector<uint8_t> checked(b.size(), 0);  // passed the reprojection and depth checks
+    cv::Mat appeared;  // work resolution: surfaces in front of what the previous frame saw
     if (static_cast<int>(sa.size()) >= p_.min_static_points) {
       // Camera motion from the likely-static tracks with depth (PnP RANSAC): it predicts
       // each point's pixel and depth and gives F = K^-T [t]x R K^-1. Without enough depth,
@@ -220,26 +263,78 @@ MotionResult MotionConsistency::update(const cv::Mat& grey_full, const cv::Mat& 
       const double flow_med = flow[flow.size() / 2];
       const double epi_thr = std::max(p_.epipolar_px, p_.flow_scale * flow_med);
       const double rep_thr = std::max(p_.reproj_px, p_.flow_scale * flow_med * 1.5);
+      cv::Mat prev_lo, prev_hi, cur_lo, cur_hi;  // 3x3 min / max of the depth (0: no reading)
+      if (have_pose && !prev_depth_.empty()) {
+        cv::erode(prev_depth_, prev_lo, cv::Mat());
+        cv::dilate(prev_depth_, prev_hi, cv::Mat());
+      }
+      if (have_pose && !depth.empty()) {
+        cv::erode(depth, cur_lo, cv::Mat());
+        cv::dilate(depth, cur_hi, cv::Mat());
+      }
       for (size_t i = 0; i < a.size(); ++i) {
         const cv::Point2f fa = a[i] * (1.0 / s), fb = b[i] * (1.0 / s);
         if (have_f) {
           const cv::Vec3d l = Fm * cv::Vec3d(fa.x, fa.y, 1.0);
           const double den = std::hypot(l[0], l[1]);
           const double d = den > 0 ? std::abs(l[0] * fb.x + l[1] * fb.y + l[2]) / den : 0;
-          if (d > epi_thr) r.moving[i] = 1;
+          if (d > epi_thr) {
+            r.moving[i] = 1;
+            ++r.by_epipolar;
+          }
         }
         if (!have_pose) continue;
         const float d0 = depthAt(prev_depth_, a[i]);
         if (d0 <= 0) continue;
+        // On a depth edge the track's depth is ambiguous (LK may follow either side): the
+        // reprojection and depth checks need that depth, so the track is left to the epipolar
+        // test. Corners sit on such edges often (a desk's rim against the floor).
+        const float lo0 = depthAt(prev_lo, a[i]), hi0 = depthAt(prev_hi, a[i]);
+        if (lo0 <= 0 || hi0 - lo0 > std::max(p_.depth_abs_m, p_.depth_rel * d0)) {
+          ++r.on_edge;
+          continue;
+        }
         const Eigen::Vector3d P = cam_.unproject(Eigen::Vector2d(fa.x, fa.y), d0);
         const cv::Vec3d Q = R * cv::Vec3d(P.x(), P.y(), P.z()) + t;
         if (Q[2] <= 0) continue;
         const double ex = cam_.fx * Q[0] / Q[2] + cam_.cx - fb.x;
         const double ey = cam_.fy * Q[1] / Q[2] + cam_.cy - fb.y;
-        if (std::hypot(ex, ey) > rep_thr) r.moving[i] = 1;
-        const float d1 = depthAt(depth, b[i]);
-        if (d1 > 0 && std::abs(d1 - Q[2]) > std::max(p_.depth_abs_m, p_.depth_rel * Q[2]))
+        if (std::hypot(ex, ey) > rep_thr) {
           r.moving[i] = 1;
+          ++r.by_reprojection;
+        }
+        // Moving in depth when the predicted depth is off every reading around the track.
+        const float lo1 = depthAt(cur_lo, b[i]), hi1 = depthAt(cur_hi, b[i]);
+        const double tol = std::max(p_.depth_abs_m, p_.depth_rel * Q[2]);
+        if (lo1 > 0 && (Q[2] < lo1 - tol || Q[2] > hi1 + tol)) {
+          r.moving[i] = 1;
+          ++r.by_depth;
+        }
+        checked[i] = lo1 > 0 && !r.moving[i];
+      }
+      if (have_pose && p_.dense_check && !depth.empty() && !prev_depth_.empty()) {
+        const cv::Matx33d Kw(cam_.fx * s, 0, (cam_.cx + 0.5) * s - 0.5, 0, cam_.fy * s,
+                             (cam_.cy + 0.5) * s - 0.5, 0, 0, 1);
+        appeared = appearedInFront(depth, prev_lo, R, t, Kw, p_.dense_abs_m, p_.dense_rel);
+        // Against the frame dense_gap_frames back (camera motion chained): people walking
+        // towards the camera move a few cm per frame, below the noise, but far more over the gap.
+        if (p_.dense_gap_frames > 1) {
+          for (auto& e : past_) {
+            e.t = R * e.t + t;
+            e.R = R * e.R;
+          }
+          cv::Mat lo5;
+          cv::erode(prev_depth_, lo5, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(5, 5)));
+          past_.push_back({lo5, R, t});
+          while (static_cast<int>(past_.size()) > p_.dense_gap_frames) past_.pop_front();
+          if (static_cast<int>(past_.size()) == p_.dense_gap_frames) {
+            const PastDepth& e = past_.front();
+            appeared |= appearedInFront(depth, e.lo, e.R, e.t, Kw, p_.dense_abs_m, p_.dense_rel);
+          }
+        }
+        r.appeared_px = cv::countNonZero(appeared);
+      } else {
+        past_.clear();  // the chain of camera motions is broken
       }
     }
     // Most tracks inconsistent: the motion estimate, not the world, is wrong (and flagging
@@ -248,10 +343,40 @@ MotionResult MotionConsistency::update(const cv::Mat& grey_full, const cv::Mat& 
         std::count(r.moving.begin(), r.moving.end(), 1) > p_.max_moving_fraction * r.moving.size())
       r.valid = false;
     if (!r.valid) std::fill(r.moving.begin(), r.moving.end(), 0);
-    // Grow moving seeds over depth; keep regions that hold at least min_seeds seeds.
+    // Grow moving seeds over depth: first the components of surfaces that appeared in front
+    // (each within grow_radius of its bounding box), then moving tracks not yet covered.
     if (r.valid && !depth.empty()) {
       cv::Mat labels = cv::Mat::zeros(depth.size(), CV_32S);
       std::vector<int> seeds(1, 0);
+      std::vector<uint8_t> dense(1, 0);
+      if (!appeared.empty()) {
+        cv::Mat cl, cs, cc;
+        const int n = cv::connectedComponentsWithStats(appeared, cl, cs, cc, 8, CV_32S);
+        std::vector<std::vector<cv::Point>> px(static_cast<size_t>(n));
+        for (int y = 0; y < cl.rows; ++y)
+          for (int x = 0; x < cl.cols; ++x)
+            if (const int l = cl.at<int>(y, x);
+                l > 0 && cs.at<int>(l, cv::CC_STAT_AREA) >= p_.dense_min_px)
+              px[l].emplace_back(x, y);
+        for (int l = 1; l < n; ++l) {
+          if (px[l].empty()) continue;
+          std::vector<float> ds;
+          for (const auto& q : px[l]) ds.push_back(depth.at<float>(q));
+          std::nth_element(ds.begin(), ds.begin() + ds.size() / 2, ds.end());
+          const float d = ds[ds.size() / 2];
+          const int half = std::max(3, static_cast<int>(p_.grow_radius_m * cam_.fx * s / d));
+          const cv::Rect box(cs.at<int>(l, cv::CC_STAT_LEFT) - half,
+                             cs.at<int>(l, cv::CC_STAT_TOP) - half,
+                             cs.at<int>(l, cv::CC_STAT_WIDTH) + 2 * half,
+                             cs.at<int>(l, cv::CC_STAT_HEIGHT) + 2 * half);
+          const int label = static_cast<int>(seeds.size());
+          if (growRegion(depth, px[l], d, static_cast<float>(p_.grow_tolerance_m), box, label,
+                         &labels) == 0)
+            continue;
+          seeds.push_back(0);
+          dense.push_back(1);
+        }
+      }
       for (size_t i = 0; i < b.size(); ++i) {
         if (!r.moving[i]) continue;
         const cv::Point q(static_cast<int>(std::lround(b[i].x)),
@@ -278,8 +403,45 @@ MotionResult MotionConsistency::update(const cv::Mat& grey_full, const cv::Mat& 
           if (partners + 1 < p_.min_seeds) continue;
         }
         const int label = static_cast<int>(seeds.size());
-        growRegion(depth, q, d, static_cast<float>(p_.grow_tolerance_m), half, label, &labels);
+        growRegion(depth, {q}, d, static_cast<float>(p_.grow_tolerance_m),
+                   cv::Rect(q.x - half, q.y - half, 2 * half + 1, 2 * half + 1), label, &labels);
         seeds.push_back(1);
+        dense.push_back(0);
+      }
+      // Carried over: consistent tracks that started on the last frame's moving regions keep a
+      // region of their own for up to carry_frames (a person who stops, or whose motion
+      // happens to agree with the camera's for a frame, stays rejected).
+      const size_t fresh = seeds.size();
+      std::vector<int> carried(seeds.size(), 0), age(seeds.size(), 0);
+      if (p_.carry_frames > 0 && !prev_moving_.empty()) {
+        for (size_t i = 0; i < b.size(); ++i) {
+          const cv::Point q0(static_cast<int>(std::lround(a[i].x)),
+                             static_cast<int>(std::lround(a[i].y)));
+          const cv::Point q(static_cast<int>(std::lround(b[i].x)),
+                            static_cast<int>(std::lround(b[i].y)));
+          if (!cv::Rect(0, 0, depth.cols, depth.rows).contains(q) ||
+              !cv::Rect(0, 0, prev_moving_.cols, prev_moving_.rows).contains(q0) ||
+              !prev_moving_.at<uint8_t>(q0))
+            continue;
+          const int a1 = prev_age_.at<uint8_t>(q0) + 1;
+          if (a1 > p_.carry_frames) continue;
+          if (const int l = labels.at<int>(q); l > 0) {
+            ++carried[l];
+            if (static_cast<size_t>(l) >= fresh) age[l] = std::min(age[l], a1);
+            continue;
+          }
+          const float d = depth.at<float>(q);
+          if (!(d > 0.f)) continue;
+          // Only around the track: a carried region must not spread frame after frame.
+          const int half = std::max(2, static_cast<int>(p_.carry_radius_m * cam_.fx * s / d));
+          const int label = static_cast<int>(seeds.size());
+          growRegion(depth, {q}, d, static_cast<float>(p_.grow_tolerance_m),
+                     cv::Rect(q.x - half, q.y - half, 2 * half + 1, 2 * half + 1), label, &labels);
+          seeds.push_back(0);
+          dense.push_back(0);
+          carried.push_back(1);
+          age.push_back(a1);
+        }
       }
       // Tracks of any kind per region: a region is moving when its moving share is high
       // (a few occlusion-edge tracks do not mark a whole static object).
@@ -289,16 +451,43 @@ MotionResult MotionConsistency::update(const cv::Mat& grey_full, const cv::Mat& 
         if (x >= 0 && y >= 0 && x < labels.cols && y < labels.rows && labels.at<int>(y, x) > 0)
           ++tracks[labels.at<int>(y, x)];
       }
+      // A region of appeared surface is kept unless most of its many tracks are consistent.
+      std::vector<uint8_t> keep(seeds.size(), 0);
       for (size_t l = 1; l < seeds.size(); ++l)
-        if (seeds[l] < p_.region_moving_fraction * tracks[l]) seeds[l] = 0;
+        keep[l] = l >= fresh ? carried[l] >= p_.min_seeds
+                  : dense[l] ? (tracks[l] < p_.dense_min_tracks ||
+                                seeds[l] >= p_.dense_moving_fraction * tracks[l])
+                             : (seeds[l] >= p_.min_seeds &&
+                                seeds[l] >= p_.region_moving_fraction * tracks[l]);
       cv::Mat small = cv::Mat::zeros(depth.size(), CV_8U);
       for (int y = 0; y < labels.rows; ++y)
         for (int x = 0; x < labels.cols; ++x) {
           const int l = labels.at<int>(y, x);
-          if (l > 0 && seeds[l] >= p_.min_seeds) small.at<uint8_t>(y, x) = 255;
+          if (l > 0 && keep[l]) small.at<uint8_t>(y, x) = 255;
         }
+      // Static evidence carves the grown regions: a track that passed every check and did not
+      // start on a moving region marks its surroundings static (a region grown from a
+      // person's feet over the floor at the same depth, a desk touched by an arm).
+      if (p_.veto_radius_px > 0)
+        for (size_t i = 0; i < b.size(); ++i) {
+          if (!checked[i] || maskAt(prev_moving_, a[i])) continue;
+          const cv::Point q(static_cast<int>(std::lround(b[i].x)),
+                            static_cast<int>(std::lround(b[i].y)));
+          cv::circle(small, q, std::max(1, static_cast<int>(p_.veto_radius_px * s)), 0, cv::FILLED);
+        }
+      cv::Mat ages = cv::Mat::zeros(depth.size(), CV_8U);
+      for (int y = 0; y < labels.rows; ++y)
+        for (int x = 0; x < labels.cols; ++x)
+          if (const int l = labels.at<int>(y, x); l > 0 && keep[l])
+            ages.at<uint8_t>(y, x) = static_cast<uint8_t>(age[l]);
+      prev_moving_ = small;
+      prev_age_ = ages;
       cv::resize(small, r.moving_mask, grey_full.size(), 0, 0, cv::INTER_NEAREST);
     }
+  }
+  if (!r.valid) {
+    prev_moving_.release();
+    past_.clear();
   }
   prev_grey_ = grey.clone();
   prev_depth_ = depth.clone();
@@ -336,7 +525,8 @@ DynamicFeatureFilter::DynamicFeatureFilter(const DynamicFilterParams& params,
     if (!f) throw IoError("dynamic filter: cannot write " + p_.debug_dir + "/stats.csv");
     std::fprintf(f,
                  "frame,t,features,flagged,people,people_moving,tracks,tracks_moving,"
-                 "detect_ms,motion_ms,total_ms,detect_cpu_ms,motion_cpu_ms,total_cpu_ms\n");
+                 "detect_ms,motion_ms,total_ms,detect_cpu_ms,motion_cpu_ms,total_cpu_ms,"
+                 "by_epipolar,by_reprojection,by_depth,on_edge,appeared_px\n");
     std::fclose(f);
     f = std::fopen((p_.debug_dir + "/features.csv").c_str(), "w");
     if (!f) throw IoError("dynamic filter: cannot write " + p_.debug_dir + "/features.csv");
@@ -347,11 +537,15 @@ DynamicFeatureFilter::DynamicFeatureFilter(const DynamicFilterParams& params,
 
 DynamicFeatureFilter::~DynamicFeatureFilter() = default;
 
-void DynamicFeatureFilter::flagDynamic(const FrameInput& in, vision::Features* f) {
+cv::Mat DynamicFeatureFilter::dynamicMask(const FrameInput& in) {
+  computeMask(in);
+  return p_.mask_extraction ? mask_ : cv::Mat();
+}
+
+void DynamicFeatureFilter::computeMask(const FrameInput& in) {
   const auto t0 = Clock::now();
   const double c0 = threadCpuMs();
   DynamicFrameStats st;
-  st.features = static_cast<int>(f->size());
   cv::Mat grey;
   if (in.rgb.channels() == 3)
     cv::cvtColor(in.rgb, grey, cv::COLOR_BGR2GRAY);
@@ -442,24 +636,41 @@ void DynamicFeatureFilter::flagDynamic(const FrameInput& in, vision::Features* f
     const int k = 2 * p_.dilate_px + 1;
     cv::dilate(mask, mask, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(k, k)));
   }
+  mask_ = mask;
+  st.total_ms = msSince(t0);
+  st.total_cpu_ms = threadCpuMs() - c0;
+  st.by_epipolar = mr.by_epipolar;
+  st.by_reprojection = mr.by_reprojection;
+  st.by_depth = mr.by_depth;
+  st.on_edge = mr.on_edge;
+  st.appeared_px = mr.appeared_px;
+  pending_ = st;
+  pending_t_ = in.t_ns;
+  has_pending_ = true;
+}
+
+void DynamicFeatureFilter::flagDynamic(const FrameInput& in, vision::Features* f) {
+  if (!has_pending_ || pending_t_ != in.t_ns) computeMask(in);
+  has_pending_ = false;
+  DynamicFrameStats st = pending_;
+  const cv::Mat& mask = mask_;
+  st.features = static_cast<int>(f->size());
   for (size_t i = 0; i < f->size(); ++i)
     if (maskAt(mask, f->keypoints[i].pt)) {
       f->dynamic[i] = 1;
       ++st.flagged;
     }
-  mask_ = mask;
-  st.total_ms = msSince(t0);
-  st.total_cpu_ms = threadCpuMs() - c0;
   if (!p_.debug_dir.empty()) {
     char name[64];
     std::snprintf(name, sizeof name, "/masks/%06lld.png", static_cast<long long>(frame_));
     cv::imwrite(p_.debug_dir + name, mask);
     const double t = static_cast<double>(in.t_ns) * 1e-9;
     if (std::FILE* o = std::fopen((p_.debug_dir + "/stats.csv").c_str(), "a")) {
-      std::fprintf(o, "%lld,%.6f,%d,%d,%d,%d,%d,%d,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f\n",
+      std::fprintf(o, "%lld,%.6f,%d,%d,%d,%d,%d,%d,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%d,%d,%d,%d,%d\n",
                    static_cast<long long>(frame_), t, st.features, st.flagged, st.people,
                    st.people_moving, st.tracks, st.tracks_moving, st.detect_ms, st.motion_ms,
-                   st.total_ms, st.detect_cpu_ms, st.motion_cpu_ms, st.total_cpu_ms);
+                   st.total_ms, st.detect_cpu_ms, st.motion_cpu_ms, st.total_cpu_ms, st.by_epipolar,
+                   st.by_reprojection, st.by_depth, st.on_edge, st.appeared_px);
       std::fclose(o);
     }
     if (std::FILE* o = std::fopen((p_.debug_dir + "/features.csv").c_str(), "a")) {
@@ -471,6 +682,39 @@ void DynamicFeatureFilter::flagDynamic(const FrameInput& in, vision::Features* f
   }
   stats_.push_back(st);
   ++frame_;
+}
+
+TruthMaskFilter::TruthMaskFilter(const io::TumDataset& ds, int dilate_px) : dilate_px_(dilate_px) {
+  const std::filesystem::path dir = std::filesystem::path(ds.directory()) / "masks";
+  if (!std::filesystem::is_directory(dir))
+    throw InputError("truth masks: no folder " + dir.string() +
+                     " (only simulator renders have one)");
+  if (dilate_px < 0) throw InputError("truth masks: dilate_px must be >= 0");
+  for (const auto& f : ds.frames())
+    paths_[f.t_ns] = (dir / std::filesystem::path(f.rgb_path).stem()).string() + ".png";
+}
+
+cv::Mat TruthMaskFilter::dynamicMask(const FrameInput& input) {
+  const auto it = paths_.find(input.t_ns);
+  if (it == paths_.end()) throw IoError("truth masks: no frame at this time in the dataset");
+  const cv::Mat ids = cv::imread(it->second, cv::IMREAD_UNCHANGED);
+  if (ids.empty()) throw IoError("truth masks: cannot read " + it->second);
+  cv::Mat grey = ids;
+  if (ids.channels() > 1) cv::extractChannel(ids, grey, 0);
+  FrameInput in;
+  in.dynamic_mask = grey > 0;
+  if (dilate_px_ > 0) {
+    const int k = 2 * dilate_px_ + 1;
+    cv::dilate(in.dynamic_mask, in.dynamic_mask,
+               cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(k, k)));
+  }
+  return in.dynamic_mask;
+}
+
+void TruthMaskFilter::flagDynamic(const FrameInput& input, vision::Features* features) {
+  FrameInput in = input;
+  in.dynamic_mask = dynamicMask(input);
+  MaskFeatureFilter().flagDynamic(in, features);
 }
 
 std::shared_ptr<DynamicFeatureFilter> makeDynamicFilter(const DynamicFilterParams& params,

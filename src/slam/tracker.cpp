@@ -97,7 +97,10 @@ FrameResult Tracker::track(const FrameInput& in) {
     cv::cvtColor(in.rgb, gray, cv::COLOR_BGR2GRAY);
   else
     gray = in.rgb;
-  f.features = extractor_.extract(gray, in.depth_m, camera_);
+  // A filter may keep extraction off moving objects, so the features go to the static scene.
+  const cv::Mat dynamic = filter_ ? filter_->dynamicMask(in) : cv::Mat();
+  f.features = extractor_.extract(gray, in.depth_m, camera_,
+                                  dynamic.empty() ? cv::Mat() : cv::Mat(dynamic == 0));
   if (filter_) filter_->flagDynamic(in, &f.features);
   f.grid = vision::FeatureGrid(f.features, camera_.width, camera_.height);
   f.resetMatches();

@@ -2,6 +2,7 @@
 // fusion rules of DynamicFeatureFilter (moving person flagged, still person kept).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <opencv2/imgproc.hpp>
 #include <random>
 #include <wayfinder/core/error.h>
@@ -212,6 +213,55 @@ TEST(DynamicFeatureFilter, ParsesModesAndValidates) {
   DynamicFilterParams bad;
   bad.motion.epipolar_px = 0;
   EXPECT_THROW(DynamicFeatureFilter(bad, camera()), InputError);
+}
+
+TEST(MotionConsistency, PersonWhoStopsStaysMovingForCarryFrames) {
+  // Frames 0 -> 1: the patch moves (fresh evidence). Then the camera and the patch stop:
+  // frame 1 repeated. The region is carried over for carry_frames frames, then released.
+  const Pair p = makePair(true);
+  MotionConsistencyParams prm;
+  prm.carry_frames = 3;
+  MotionConsistency mc(prm, camera());
+  mc.update(p.grey0, p.depth0);
+  const cv::Rect r1 = kPatch + cv::Point(-16, kPatchDy);
+  auto covered = [&](const MotionResult& r) {
+    return cv::countNonZero(r.moving_mask(r1)) / static_cast<double>(r1.area());
+  };
+  const MotionResult m1 = mc.update(p.grey1, p.depth1);
+  ASSERT_TRUE(m1.valid);
+  EXPECT_GT(covered(m1), 0.8);
+  for (int k = 1; k <= prm.carry_frames; ++k) {
+    const MotionResult r = mc.update(p.grey1, p.depth1);
+    ASSERT_TRUE(r.valid);
+    EXPECT_EQ(std::count(r.moving.begin(), r.moving.end(), 1), 0) << "nothing moves now";
+    EXPECT_GT(covered(r), 0.8) << "stopped person still rejected after " << k << " frames";
+  }
+  const MotionResult last = mc.update(p.grey1, p.depth1);
+  EXPECT_LT(covered(last), 0.05) << "released after carry_frames without evidence";
+}
+
+TEST(MotionConsistency, AppearedSurfaceMarksMovingObjectNotStaticOne) {
+  // An untextured object (corners only on its outline) in front of the wall: the dense check
+  // (surface in front of what the previous frame saw) fires where it moved, and not at all
+  // when it stays put while the camera moves (parallax alone never puts a surface in front).
+  for (const bool moves : {true, false}) {
+    Pair p = makePair(moves);
+    const cv::Rect r1 = kPatch + cv::Point(-16, moves ? kPatchDy : 0);
+    p.grey0(kPatch).setTo(128);
+    p.grey1(r1).setTo(128);
+    MotionConsistency mc(MotionConsistencyParams{}, camera());
+    mc.update(p.grey0, p.depth0);
+    const MotionResult r = mc.update(p.grey1, p.depth1);
+    ASSERT_TRUE(r.valid);
+    if (moves) {
+      // The bottom band the patch moved into: kPatchDy rows of it at half resolution.
+      EXPECT_GE(r.appeared_px, kPatch.width / 2 * kPatchDy / 2 / 2);
+      EXPECT_GT(cv::countNonZero(r.moving_mask(r1)) / static_cast<double>(r1.area()), 0.8);
+    } else {
+      // (Tracks on its outline straddle the depth edge and may still be judged moving.)
+      EXPECT_LT(r.appeared_px, 20);
+    }
+  }
 }
 
 }  // namespace

@@ -4,11 +4,14 @@
 /// epipolar distance and depth predicted from the camera motion, moving regions grown over
 /// depth) and their fusion into FeatureFilter flags. See docs/crowds.md.
 
+#include <deque>
 #include <memory>
 #include <opencv2/core/mat.hpp>
 #include <string>
+#include <unordered_map>
 #include <vector>
 #include <wayfinder/core/camera.h>
+#include <wayfinder/io/tum_dataset.h>
 #include <wayfinder/slam/frame.h>
 #include <wayfinder/vision/person_detector.h>
 
@@ -47,6 +50,25 @@ struct MotionConsistencyParams {
   int min_seeds = 2;                 ///< moving seeds needed within a grown region to keep it
   double region_moving_fraction = 0.4;  ///< ... and this share of the region's tracks
   int work_width_px = 320;              ///< images are resized to this width for flow and growing
+  /// Dense check: a pixel whose surface lies in front of what the previous frame saw along its
+  /// ray (camera motion from the static tracks) is on a moving object; its components seed
+  /// region growing like moving tracks.
+  bool dense_check = true;
+  double dense_abs_m = 0.10;           ///< in front by more than this ...
+  double dense_rel = 0.05;             ///< ... and this share of the previous depth
+  int dense_min_px = 30;               ///< smaller components (work pixels) are noise
+  int dense_min_tracks = 4;            ///< a dense region with this many tracks is judged by them:
+  double dense_moving_fraction = 0.0;  ///< kept if this share of its tracks is moving
+  /// Tracks that start on a moving region keep it moving for this many frames after the last
+  /// fresh evidence (people who stop; frames where a walker's motion looks consistent).
+  int carry_frames = 10;
+  double carry_radius_m = 0.5;  ///< a carried track keeps the region this far around it, m
+  /// A track that passed every check and did not start on a moving region clears the mask
+  /// within this radius (full-resolution px; 0: off).
+  double veto_radius_px = 0;
+  /// The dense check also runs against the frame this many frames back (<= 1: off), where a
+  /// person walking towards the camera has come closer by far more than the depth noise.
+  int dense_gap_frames = 6;
   /// Empty when valid; otherwise what is wrong.
   std::string validate() const;
 };
@@ -58,6 +80,9 @@ struct MotionResult {
   std::vector<uint8_t> moving;      ///< per point: failed epipolar or depth consistency
   cv::Mat moving_mask;              ///< CV_8U full size, 255 on grown moving regions
   int static_used = 0;              ///< tracks that estimated F and the motion
+  int by_epipolar = 0, by_reprojection = 0, by_depth = 0;  ///< tracks failing each check
+  int on_edge = 0;      ///< tracks on a depth edge (epipolar check only)
+  int appeared_px = 0;  ///< work pixels in front of what the previous frame saw
 };
 
 /// Frame-to-frame motion-consistency checker. Not thread-safe (keeps the previous frame).
@@ -76,6 +101,13 @@ class MotionConsistency {
   PinholeCamera cam_;
   double scale_ = 1.0;
   cv::Mat prev_grey_, prev_depth_;
+  cv::Mat prev_moving_, prev_age_;  ///< work resolution: last moving regions, frames since evidence
+  struct PastDepth {
+    cv::Mat lo;     ///< depth min-filtered 5x5, work resolution
+    cv::Matx33d R;  ///< that camera to the current one
+    cv::Vec3d t;
+  };
+  std::deque<PastDepth> past_;  ///< the last dense_gap_frames frames before the current
   std::vector<cv::Mat> prev_pyr_, cur_pyr_;  ///< LK pyramids (with derivatives)
 };
 
@@ -90,7 +122,11 @@ struct DynamicFilterParams {
   int person_min_tracks = 3;             ///< fewer tracks on a person: moving by default
   int hold_frames = 5;                   ///< a moving person stays dynamic this many frames
   int dilate_px = 4;                     ///< final mask dilation, px
-  std::string debug_dir;                 ///< when set: masks/ PNGs and stats.csv written here
+  /// The tracker extracts features only off the dynamic mask (FeatureFilter::dynamicMask), so
+  /// the feature budget goes to the static scene instead of being spent on people and then
+  /// discarded; when false, features are extracted everywhere and only flagged.
+  bool mask_extraction = true;
+  std::string debug_dir;  ///< when set: masks/ PNGs and stats.csv written here
   /// Empty when valid; otherwise what is wrong.
   std::string validate() const;
 };
@@ -101,7 +137,9 @@ struct DynamicFrameStats {
   int people = 0, people_moving = 0;                  ///< detections, and those judged moving
   int tracks = 0, tracks_moving = 0;                  ///< LK tracks, and those failing consistency
   double detect_ms = 0, motion_ms = 0, total_ms = 0;  ///< wall time, ms
-  double detect_cpu_ms = 0, motion_cpu_ms = 0, total_cpu_ms = 0;  ///< thread CPU time, ms
+  double detect_cpu_ms = 0, motion_cpu_ms = 0, total_cpu_ms = 0;        ///< thread CPU time, ms
+  int by_epipolar = 0, by_reprojection = 0, by_depth = 0, on_edge = 0;  ///< see MotionResult
+  int appeared_px = 0;                                                  ///< see MotionResult
 };
 
 /// FeatureFilter fusing person detection and motion consistency: a feature is dynamic if it
@@ -112,6 +150,9 @@ class DynamicFeatureFilter : public FeatureFilter {
   /// Throws InputError if params or camera are invalid; IoError if debug_dir fails.
   DynamicFeatureFilter(const DynamicFilterParams& params, const PinholeCamera& camera);
   ~DynamicFeatureFilter() override;
+  /// Computes this frame's mask; returns it when mask_extraction is set, else empty.
+  cv::Mat dynamicMask(const FrameInput& input) override;
+  /// Flags features on this frame's mask (computed here unless dynamicMask() just did).
   void flagDynamic(const FrameInput& input, vision::Features* features) override;
   /// The dynamic mask of the last frame (CV_8U, 255 = dynamic); empty before the first.
   const cv::Mat& lastMask() const { return mask_; }
@@ -133,6 +174,26 @@ class DynamicFeatureFilter : public FeatureFilter {
   std::vector<vision::PersonDetection> last_people_;  ///< of the last frame HOG ran on
   std::vector<DynamicFrameStats> stats_;
   int64_t frame_ = 0;
+  DynamicFrameStats pending_;  ///< of the mask computed for pending_t_, not yet flagged
+  TimeNs pending_t_ = 0;
+  bool has_pending_ = false;
+  void computeMask(const FrameInput& input);
+};
+
+/// Flags keypoints on the simulator's ground-truth person masks (`<dataset>/masks/<rgb
+/// stem>.png`, non-zero = a person, dilated by `dilate_px`): the ceiling any filter can
+/// reach, for diagnosis (`wayfinder slam --dynamic truth`). Real cameras have no such masks.
+class TruthMaskFilter : public FeatureFilter {
+ public:
+  /// Throws InputError when the dataset has no masks/ folder.
+  explicit TruthMaskFilter(const io::TumDataset& dataset, int dilate_px = 0);
+  /// The frame's person mask (255 = person). Throws IoError when it is missing or unreadable.
+  cv::Mat dynamicMask(const FrameInput& input) override;
+  void flagDynamic(const FrameInput& input, vision::Features* features) override;
+
+ private:
+  std::unordered_map<TimeNs, std::string> paths_;
+  int dilate_px_ = 0;
 };
 
 /// Builds the filter for a mode; nullptr for kOff.

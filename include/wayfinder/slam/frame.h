@@ -45,6 +45,13 @@ struct Frame {
 class FeatureFilter {
  public:
   virtual ~FeatureFilter() = default;
+  /// Called before extraction: CV_8U, non-zero where no features should be extracted (moving
+  /// objects), or empty (the default) to extract everywhere. flagDynamic follows for the same
+  /// frame.
+  virtual cv::Mat dynamicMask(const FrameInput& input) {
+    (void)input;
+    return {};
+  }
   /// Sets features->dynamic[i] = 1 for keypoints on moving objects.
   virtual void flagDynamic(const FrameInput& input, vision::Features* features) = 0;
 };
