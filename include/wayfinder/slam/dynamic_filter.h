@@ -58,17 +58,20 @@ struct MotionConsistencyParams {
   double dense_rel = 0.05;             ///< ... and this share of the previous depth
   int dense_min_px = 30;               ///< smaller components (work pixels) are noise
   int dense_min_tracks = 4;            ///< a dense region with this many tracks is judged by them:
-  double dense_moving_fraction = 0.0;  ///< kept if this share of its tracks is moving
+  double dense_moving_fraction = 0.2;  ///< kept if this share of its tracks is moving
   /// Tracks that start on a moving region keep it moving for this many frames after the last
   /// fresh evidence (people who stop; frames where a walker's motion looks consistent).
   int carry_frames = 10;
   double carry_radius_m = 0.5;  ///< a carried track keeps the region this far around it, m
   /// A track that passed every check and did not start on a moving region clears the mask
-  /// within this radius (full-resolution px; 0: off).
+  /// within this radius (full-resolution px; 0: off). Off: 12 px (with carry_radius_m 0.15)
+  /// made walking_halfsphere and the TUM clip worse.
   double veto_radius_px = 0;
   /// The dense check also runs against the frame this many frames back (<= 1: off), where a
   /// person walking towards the camera has come closer by far more than the depth noise.
-  int dense_gap_frames = 6;
+  /// Off: with 6 (and dense_moving_fraction 0) mask recall rose (walking_halfsphere pixel
+  /// recall 0.57 -> 0.67) but precision fell and station_crowd lost more frames.
+  int dense_gap_frames = 0;
   /// Empty when valid; otherwise what is wrong.
   std::string validate() const;
 };
