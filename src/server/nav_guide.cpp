@@ -110,7 +110,9 @@ class NavSessionGuide : public SessionGuide {
       const TimeNs dt = std::min(left, step);
       left -= dt;
       sim_ns_ += dt;
-      if (!guiding_ || !engine_) {
+      if (!engine_) continue;
+      if (!guiding_) {
+        if (arrived_ && sim_ns_ <= stop_walking_ns_) walk(dt);  // reacting to "arrived"
         continue;
       }
       walk(dt);
@@ -123,6 +125,7 @@ class NavSessionGuide : public SessionGuide {
       if (engine_->arrived()) {
         guiding_ = false;
         arrived_ = true;
+        stop_walking_ns_ = sim_ns_ + secondsNs(params_.walker.reaction_s);
       }
     } while (left > 0);
     return out;
@@ -218,6 +221,7 @@ class NavSessionGuide : public SessionGuide {
   const map::Destination* destination_ = nullptr;
   nav::PlanPose pose_;
   bool guiding_ = false, arrived_ = false, in_transition_ = false;
+  TimeNs stop_walking_ns_ = 0;  ///< the walker stands from here on after arriving
   double s_ = 0.0;  ///< walker's arc length along the route, m
   TimeNs sim_ns_ = 0, last_real_ns_ = 0, route_start_sim_ns_ = 0, floor_wait_until_ns_ = 0;
   std::string last_text_;
@@ -228,7 +232,8 @@ class NavSessionGuide : public SessionGuide {
 std::string WalkerParams::validate() const {
   if (!(speed_mps > 0 && speed_mps <= 10)) return "walker speed must be in (0, 10] m/s";
   if (!(time_scale > 0 && time_scale <= 100)) return "time_scale must be in (0, 100]";
-  if (!(start_delay_s >= 0) || !(transition_s >= 0)) return "delays must be >= 0 s";
+  if (!(start_delay_s >= 0) || !(transition_s >= 0) || !(reaction_s >= 0))
+    return "delays must be >= 0 s";
   if (!(step_s > 0 && step_s <= 1)) return "step_s must be in (0, 1] s";
   return {};
 }

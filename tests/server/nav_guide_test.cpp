@@ -18,7 +18,8 @@ std::shared_ptr<const map::FloorPlan> office() {
 }
 
 /// Ticks at 10 Hz of real time until the guide stops guiding (or limit_s passes).
-std::vector<GuideEvent> runToEnd(SessionGuide& g, double limit_s = 600) {
+/// The real time of the last tick goes to *end_ns when given.
+std::vector<GuideEvent> runToEnd(SessionGuide& g, double limit_s = 600, TimeNs* end_ns = nullptr) {
   std::vector<GuideEvent> all;
   TimeNs t = 0;
   for (int i = 0; i < limit_s * 10; ++i) {
@@ -26,6 +27,7 @@ std::vector<GuideEvent> runToEnd(SessionGuide& g, double limit_s = 600) {
     for (auto& e : g.tick(t)) all.push_back(e);
     if (!g.status().guiding) break;
   }
+  if (end_ns) *end_ns = t;
   return all;
 }
 
@@ -41,7 +43,8 @@ TEST(NavGuide, WalksToRoomWithTurnsAndArrives) {
   EXPECT_EQ(r.destination_name, "Room 305");
   EXPECT_GT(r.length_m, 5.0);
   EXPECT_NE(r.preview.find("Room 305: "), std::string::npos);
-  const auto events = runToEnd(*guide);
+  TimeNs end_ns = 0;
+  const auto events = runToEnd(*guide, 600, &end_ns);
   ASSERT_GE(events.size(), 3u);
   EXPECT_EQ(events.front().kind, "preview");
   EXPECT_EQ(events.back().kind, "arrived");
@@ -71,8 +74,13 @@ TEST(NavGuide, WalksToRoomWithTurnsAndArrives) {
         << e.haptic;
   }
   EXPECT_EQ(turns, r.turns);
-  // The walker stands at the destination afterwards.
-  EXPECT_NE(st.where.find("Room 305"), std::string::npos) << st.where;
+  // The walker, reacting to "You have arrived" (said InstructionParams::lead_s early), stands
+  // at the destination a moment later and nothing more is said.
+  for (TimeNs t = end_ns + 100'000'000; t <= end_ns + 1'000'000'000; t += 100'000'000)
+    EXPECT_TRUE(guide->tick(t).empty());
+  const auto after = guide->status();
+  EXPECT_TRUE(after.arrived);
+  EXPECT_NE(after.where.find("Room 305"), std::string::npos) << after.where;
   EXPECT_THROW(guide->startRoute("Room 999"), UnknownDestination);
 }
 

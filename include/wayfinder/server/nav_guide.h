@@ -22,6 +22,10 @@ struct WalkerParams {
   double start_delay_s = 3.0;  ///< standing still after a route starts (preview is spoken), s
   double transition_s = 6.0;   ///< time spent in the elevator / on the stairs per floor, s
   double step_s = 0.1;         ///< longest simulation step, s
+  /// After "You have arrived" the walker keeps walking this long before it stands, as a
+  /// person reacting to the cue does (the engine says it nav::InstructionParams::lead_s
+  /// early for this), s
+  double reaction_s = 1.0;
   /// Empty when valid; otherwise what is wrong.
   std::string validate() const;
 };
