@@ -93,6 +93,13 @@ nlohmann::json statsJson(const wayfinder::slam::SlamRun& run) {
             {"points_culled", m.points_culled},
             {"keyframes_culled", m.keyframes_culled},
             {"ba_outliers", m.ba_outliers}}},
+          {"final_ba",
+           {{"keyframes", s.final_ba.keyframes},
+            {"points", s.final_ba.points},
+            {"observations", s.final_ba.observations},
+            {"outliers", s.final_ba.outliers},
+            {"ms", s.final_ba.ms}}},
+          {"frames_refined", s.frames_refined},
           {"timings_ms",
            {{"extract", medians(extract)},
             {"motion_or_reloc", medians(motion)},
@@ -347,6 +354,17 @@ void addCommand_slam(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--features", o->features, "ORB features per frame")->capture_default_str();
   cmd->add_option("--bf", o->bf, "virtual stereo baseline x fx weighting depth residuals, m*px")
+      ->capture_default_str();
+  cmd->add_option("--depth-sigma", o->tuning.orb.depth_sigma_1m,
+                  "depth noise std at 1 m (grows with z^2) weighting depth residuals, m; 0: "
+                  "weight depth like a pixel (u_right residual)")
+      ->capture_default_str();
+  cmd->add_option("--refine", o->tuning.refine_trajectory,
+                  "re-optimize every frame's pose against the final map for --out (0: poses "
+                  "as tracked, relative to their keyframes)")
+      ->capture_default_str();
+  cmd->add_option("--final-ba", o->tuning.mapper.final_ba_iterations,
+                  "iterations of the global BA when the run ends (0: none)")
       ->capture_default_str();
   cmd->add_option("--ba-window", o->tuning.mapper.ba_window,
                   "covisible keyframes optimized in local BA")

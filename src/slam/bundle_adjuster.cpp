@@ -2,7 +2,9 @@
 
 #include <algorithm>
 #include <array>
+#include <chrono>
 #include <cmath>
+#include <functional>
 #include <unordered_map>
 
 namespace wayfinder::slam {
@@ -25,16 +27,18 @@ double chi2(const StereoIntrinsics& K, const SE3& T, const Eigen::Vector3d& p,
   const Eigen::Vector3d pc = T * p;
   if (!(pc.z() > 1e-6)) return 1e12;
   const Eigen::Vector3d proj = projectStereo(K, pc);
-  const Eigen::Vector3d d = proj - o.meas;
-  const double e = o.stereo ? d.squaredNorm() : d.head<2>().squaredNorm();
-  return e / o.sigma2;
+  if (o.stereo)
+    return whitenedStereoResidual(K, proj, o.meas, 1.0 / std::sqrt(o.sigma2)).squaredNorm();
+  return (proj - o.meas).head<2>().squaredNorm() / o.sigma2;
 }
 
-}  // namespace
-
-LocalBaReport localBundleAdjust(Map& map, KeyFrameId kf_id, const StereoIntrinsics& K,
-                                const LocalMapperParams& params,
-                                const std::vector<double>& level_sigma2, double scale_factor) {
+// Bundle adjustment of the keyframes `window` returns (called under the map lock; the first
+// one must exist, else nothing is done) and every point they see; other observers are held
+// fixed, and so are the anchors (the origin and each segment's first keyframe: the gauge).
+LocalBaReport adjust(Map& map, const std::function<std::vector<KeyFrameId>()>& window,
+                     const StereoIntrinsics& K, int iterations_first, int iterations_second,
+                     const std::vector<double>& level_sigma2, double scale_factor) {
+  const auto t0 = std::chrono::steady_clock::now();
   LocalBaReport rep;
   std::vector<KeyFrameId> pose_ids;
   std::vector<std::array<double, 7>> poses;
@@ -44,8 +48,8 @@ LocalBaReport localBundleAdjust(Map& map, KeyFrameId kf_id, const StereoIntrinsi
   std::vector<BaObservation> obs;
   {
     auto lk = map.lock();
-    const KeyFrame* kf = map.keyFrame(kf_id);
-    if (!kf) return rep;
+    const std::vector<KeyFrameId> ids = window();
+    if (ids.empty() || !map.keyFrame(ids.front())) return rep;
     std::unordered_map<KeyFrameId, size_t> pose_index;
     auto addPose = [&](const KeyFrame& k, bool fixed) {
       pose_index[k.id] = poses.size();
@@ -55,9 +59,8 @@ LocalBaReport localBundleAdjust(Map& map, KeyFrameId kf_id, const StereoIntrinsi
       poses.push_back(b);
       pose_fixed.push_back(fixed || map.isAnchor(k.id) ? 1 : 0);
     };
-    addPose(*kf, false);
-    for (KeyFrameId n : kf->bestCovisible(params.ba_window))
-      if (const KeyFrame* nk = map.keyFrame(n)) addPose(*nk, false);
+    for (KeyFrameId id : ids)
+      if (const KeyFrame* k = map.keyFrame(id); k && !pose_index.count(id)) addPose(*k, false);
     rep.keyframes = static_cast<int>(poses.size());
     std::unordered_map<PointId, size_t> point_index;
     for (size_t pi = 0; pi < static_cast<size_t>(rep.keyframes); ++pi) {
@@ -145,8 +148,8 @@ LocalBaReport localBundleAdjust(Map& map, KeyFrameId kf_id, const StereoIntrinsi
     }
   };
   ceres::Solver::Summary summary;
-  if (params.ba_iterations_first > 0) {
-    opts.max_num_iterations = params.ba_iterations_first;
+  if (iterations_first > 0) {
+    opts.max_num_iterations = iterations_first;
     ceres::Solve(opts, &problem, &summary);
   }
   classify();
@@ -155,8 +158,8 @@ LocalBaReport localBundleAdjust(Map& map, KeyFrameId kf_id, const StereoIntrinsi
       problem.RemoveResidualBlock(obs[i].block);
       obs[i].block = nullptr;
     }
-  if (params.ba_iterations_second > 0) {
-    opts.max_num_iterations = params.ba_iterations_second;
+  if (iterations_second > 0) {
+    opts.max_num_iterations = iterations_second;
     ceres::Solve(opts, &problem, &summary);
   }
   classify();
@@ -178,7 +181,32 @@ LocalBaReport localBundleAdjust(Map& map, KeyFrameId kf_id, const StereoIntrinsi
       map.updatePointAppearance(point_ids[i], scale_factor, levels);
     }
   }
+  rep.ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   return rep;
+}
+
+}  // namespace
+
+LocalBaReport localBundleAdjust(Map& map, KeyFrameId kf_id, const StereoIntrinsics& K,
+                                const LocalMapperParams& params,
+                                const std::vector<double>& level_sigma2, double scale_factor) {
+  auto window = [&]() {
+    std::vector<KeyFrameId> ids;
+    const KeyFrame* kf = map.keyFrame(kf_id);
+    if (!kf) return ids;
+    ids.push_back(kf_id);
+    for (KeyFrameId n : kf->bestCovisible(params.ba_window)) ids.push_back(n);
+    return ids;
+  };
+  return adjust(map, window, K, params.ba_iterations_first, params.ba_iterations_second,
+                level_sigma2, scale_factor);
+}
+
+LocalBaReport globalBundleAdjust(Map& map, const StereoIntrinsics& K, int iterations,
+                                 const std::vector<double>& level_sigma2, double scale_factor) {
+  auto window = [&]() { return map.keyFrameIds(); };
+  return adjust(map, window, K, iterations / 2, iterations - iterations / 2, level_sigma2,
+                scale_factor);
 }
 
 }  // namespace wayfinder::slam

@@ -326,15 +326,15 @@ int LocalMapper::fuse(KeyFrameId kf_id) {
       int best = kFuseMaxDistance + 1, best_j = -1;
       for (int j : t->grid.inArea(t->features, proj.x(), proj.y(), radius, level - 1, level)) {
         const double s2 = level_sigma2_[t->features.keypoints[j].octave];
-        Eigen::Vector2d e = proj.head<2>() - t->features.undist[j];
-        double chi = e.squaredNorm();
-        double thr = kChi2Mono;
-        if (t->features.depth[j] > 0) {
-          const double er = proj.z() - t->features.u_right[j];
-          chi += er * er;
-          thr = kChi2Stereo;
-        }
-        if (chi > thr * s2) continue;
+        const Eigen::Vector2d& uv = t->features.undist[j];
+        const bool stereo = t->features.depth[j] > 0;
+        const double chi =
+            stereo ? whitenedStereoResidual(K_, proj,
+                                            Eigen::Vector3d(uv.x(), uv.y(), t->features.u_right[j]),
+                                            1.0 / std::sqrt(s2))
+                         .squaredNorm()
+                   : (proj.head<2>() - uv).squaredNorm() / s2;
+        if (chi > (stereo ? kChi2Stereo : kChi2Mono)) continue;
         const int d = vision::descriptorDistance(mp->descriptor.ptr<uint8_t>(),
                                                  t->features.descriptors.ptr<uint8_t>(j));
         if (d < best) {

@@ -11,14 +11,11 @@ double observationChi2(const SE3& T, const PoseObservation& o, const StereoIntri
   const Eigen::Vector3d p = T * o.p_world;
   if (!(p.z() > 1e-6)) return 1e12;
   const Eigen::Vector3d proj = projectStereo(K, p);
-  const double du = proj.x() - o.uv.x();
-  const double dv = proj.y() - o.uv.y();
-  double e = du * du + dv * dv;
-  if (o.has_right) {
-    const double dr = proj.z() - o.u_right;
-    e += dr * dr;
-  }
-  return e / o.sigma2;
+  if (o.has_right)
+    return whitenedStereoResidual(K, proj, Eigen::Vector3d(o.uv.x(), o.uv.y(), o.u_right),
+                                  1.0 / std::sqrt(o.sigma2))
+        .squaredNorm();
+  return (proj.head<2>() - o.uv).squaredNorm() / o.sigma2;
 }
 
 PoseOptimizationResult optimizePose(const SE3& init, const std::vector<PoseObservation>& obs,

@@ -27,6 +27,28 @@ Eigen::Vector3d projectStereo(const StereoIntrinsics& K, const Eigen::Vector3d& 
   return {u, K.fy * p.y() * iz + K.cy, u - K.bf * iz};
 }
 
+StereoIntrinsics stereoIntrinsics(const PinholeCamera& c, const vision::OrbExtractorParams& orb) {
+  StereoIntrinsics K;
+  K.fx = c.fx;
+  K.fy = c.fy;
+  K.cx = c.cx;
+  K.cy = c.cy;
+  K.bf = orb.baseline_fx;
+  K.width = c.width;
+  K.height = c.height;
+  K.disparity_sigma_px = orb.baseline_fx * orb.depth_sigma_1m;
+  return K;
+}
+
+Eigen::Vector3d whitenedStereoResidual(const StereoIntrinsics& K, const Eigen::Vector3d& proj,
+                                       const Eigen::Vector3d& obs, double sqrt_info) {
+  Eigen::Vector3d r = sqrt_info * (proj - obs);
+  // Disparity bf / z is u - u_right, so its error is the u_right error minus the u error.
+  if (K.disparity_sigma_px > 0)
+    r.z() = ((proj.x() - proj.z()) - (obs.x() - obs.z())) / K.disparity_sigma_px;
+  return r;
+}
+
 bool PoseManifold::Plus(const double* x, const double* delta, double* out) const {
   const Eigen::Map<const Eigen::Vector3d> rho(delta);
   const Eigen::Map<const Eigen::Vector3d> phi(delta + 3);
@@ -86,13 +108,30 @@ Eigen::Matrix<double, N, 3> projectionJacobian(const StereoIntrinsics& K,
   return J;
 }
 
+// The Jacobian of the whitened residual.
+template <int N>
+Eigen::Matrix<double, N, 3> whitenedJacobian(const StereoIntrinsics& K, const Eigen::Vector3d& p,
+                                             double sqrt_info) {
+  Eigen::Matrix<double, N, 3> J = sqrt_info * projectionJacobian<N>(K, p);
+  if constexpr (N == 3) {
+    if (K.disparity_sigma_px > 0) {
+      const double iz = 1.0 / p.z();
+      J.row(2) << 0.0, 0.0, -K.bf * iz * iz / K.disparity_sigma_px;  // d(bf / z) / dp
+    }
+  }
+  return J;
+}
+
 template <int N>
 bool evaluateResidual(const StereoIntrinsics& K, const Eigen::Vector3d& p_cam,
                       const Eigen::Matrix<double, N, 1>& obs, double sqrt_info, double* r) {
   if (!(p_cam.z() > 1e-6)) return false;
   const Eigen::Vector3d proj = projectStereo(K, p_cam);
   Eigen::Map<Eigen::Matrix<double, N, 1>> res(r);
-  res = sqrt_info * (proj.head<N>() - obs);
+  if constexpr (N == 3)
+    res = whitenedStereoResidual(K, proj, obs, sqrt_info);
+  else
+    res = sqrt_info * (proj.head<N>() - obs);
   return true;
 }
 
@@ -106,7 +145,7 @@ bool PoseOnlyCost<N>::Evaluate(double const* const* parameters, double* residual
   if (!evaluateResidual<N>(K_, p_cam, obs_, sqrt_info_, residuals)) return false;
   if (jacobians && jacobians[0]) {
     Eigen::Map<Eigen::Matrix<double, N, 7, Eigen::RowMajor>> J(jacobians[0]);
-    const Eigen::Matrix<double, N, 3> Jp = sqrt_info_ * projectionJacobian<N>(K_, p_cam);
+    const Eigen::Matrix<double, N, 3> Jp = whitenedJacobian<N>(K_, p_cam, sqrt_info_);
     J.template leftCols<3>() = Jp;
     J.template middleCols<3>(3) = -Jp * SO3::hat(p_cam);
     J.col(6).setZero();
@@ -122,7 +161,7 @@ bool BundleCost<N>::Evaluate(double const* const* parameters, double* residuals,
   const Eigen::Vector3d p_cam = T * p_world;
   if (!evaluateResidual<N>(K_, p_cam, obs_, sqrt_info_, residuals)) return false;
   if (jacobians) {
-    const Eigen::Matrix<double, N, 3> Jp = sqrt_info_ * projectionJacobian<N>(K_, p_cam);
+    const Eigen::Matrix<double, N, 3> Jp = whitenedJacobian<N>(K_, p_cam, sqrt_info_);
     if (jacobians[0]) {
       Eigen::Map<Eigen::Matrix<double, N, 7, Eigen::RowMajor>> J(jacobians[0]);
       J.template leftCols<3>() = Jp;

@@ -40,7 +40,8 @@ std::string LocalMapperParams::validate() const {
   if (max_new_depth_points < 0 || min_depth_points < 0) os << "mapper point counts must be >= 0; ";
   if (triangulation_neighbours < 0) os << "mapper.triangulation_neighbours must be >= 0; ";
   if (ba_window < 1) os << "mapper.ba_window must be >= 1; ";
-  if (ba_iterations_first < 0 || ba_iterations_second < 0) os << "BA iterations must be >= 0; ";
+  if (ba_iterations_first < 0 || ba_iterations_second < 0 || final_ba_iterations < 0)
+    os << "BA iterations must be >= 0; ";
   if (!(culling_found_ratio >= 0 && culling_found_ratio <= 1))
     os << "mapper.culling_found_ratio must be in [0, 1]; ";
   if (culling_min_observations < 1) os << "mapper.culling_min_observations must be >= 1; ";

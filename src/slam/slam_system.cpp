@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 #include <wayfinder/core/error.h>
+#include <wayfinder/slam/bundle_adjuster.h>
+#include <wayfinder/slam/pose_optimizer.h>
 
 namespace wayfinder::slam {
 
@@ -12,21 +14,15 @@ SlamSystem::SlamSystem(const SlamParams& params, const PinholeCamera& camera, Lo
     : params_(params), camera_(camera), log_(std::move(log)) {
   if (const auto err = params_.validate(); !err.empty()) throw InputError("slam params: " + err);
   if (const auto err = camera_.validate(); !err.empty()) throw InputError("camera: " + err);
-  std::vector<double> sigma2(params_.orb.num_levels);
+  level_sigma2_.resize(params_.orb.num_levels);
   for (int l = 0; l < params_.orb.num_levels; ++l)
-    sigma2[l] = std::pow(params_.orb.scale_factor, 2.0 * l);
+    level_sigma2_[l] = std::pow(params_.orb.scale_factor, 2.0 * l);
+  const std::vector<double>& sigma2 = level_sigma2_;
   LogSink counting = [this](const std::string& line) {
     ++state_changes_;
     if (log_) log_(line);
   };
-  StereoIntrinsics K;
-  K.fx = camera_.fx;
-  K.fy = camera_.fy;
-  K.cx = camera_.cx;
-  K.cy = camera_.cy;
-  K.bf = params_.orb.baseline_fx;
-  K.width = camera_.width;
-  K.height = camera_.height;
+  const StereoIntrinsics K = stereoIntrinsics(camera_, params_.orb);
   mapper_ = std::make_unique<LocalMapper>(map_, params_, K, sigma2);
   if (loop_detector && params_.loop.enabled) {
     loop_closer_ = std::make_unique<LoopCloser>(map_, params_, K, sigma2, std::move(loop_detector));
@@ -54,6 +50,19 @@ FrameResult SlamSystem::process(const FrameInput& input) {
       (input.depth_m.size() != input.rgb.size() || input.depth_m.type() != CV_32FC1))
     throw InputError("slam: depth must be CV_32FC1 metres of the colour image's size");
   results_.push_back(tracker_->track(input));
+  if (params_.refine_trajectory) {
+    std::vector<FrameMatch> matches;
+    const Frame& f = tracker_->lastFrame();
+    if (results_.back().tracked && !results_.back().keyframe) {
+      for (size_t i = 0; i < f.points.size(); ++i) {
+        if (f.points[i] == kNoId) continue;
+        matches.push_back({f.points[i], f.features.undist[i],
+                           f.features.depth[i] > 0 ? f.features.u_right[i] : -1.0f,
+                           static_cast<float>(level_sigma2_[f.features.keypoints[i].octave])});
+      }
+    }
+    frame_matches_.push_back(std::move(matches));
+  }
   return results_.back();
 }
 
@@ -61,6 +70,39 @@ void SlamSystem::finish() {
   if (finished_) return;
   finished_ = true;
   if (mapper_) mapper_->shutdown();
+  if (params_.mapper.final_ba_iterations > 0)
+    final_ba_ = globalBundleAdjust(map_, stereoIntrinsics(camera_, params_.orb),
+                                   params_.mapper.final_ba_iterations, level_sigma2_,
+                                   params_.orb.scale_factor);
+  if (params_.refine_trajectory) refineTrajectory();
+}
+
+void SlamSystem::refineTrajectory() {
+  const StereoIntrinsics K = stereoIntrinsics(camera_, params_.orb);
+  auto lk = map_.lock();
+  for (size_t fi = 0; fi < results_.size() && fi < frame_matches_.size(); ++fi) {
+    FrameResult& r = results_[fi];
+    const auto ref = map_.keyFramePose(r.ref_kf);
+    if (frame_matches_[fi].empty() || !ref) continue;
+    std::vector<PoseObservation> obs;
+    for (const FrameMatch& m : frame_matches_[fi]) {
+      const MapPoint* mp = map_.point(m.point);
+      if (!mp) continue;  // culled or fused away since
+      PoseObservation o;
+      o.p_world = mp->p_world;
+      o.uv = m.uv;
+      o.has_right = m.u_right >= 0;
+      o.u_right = m.u_right;
+      o.sigma2 = m.sigma2;
+      obs.push_back(o);
+    }
+    if (static_cast<int>(obs.size()) < params_.tracker.min_local_map_inliers) continue;
+    const auto res = optimizePose(r.T_cam_ref * *ref, obs, K, params_.tracker.pose);
+    if (res.num_inliers < params_.tracker.min_local_map_inliers) continue;
+    r.T_cam_ref = res.T_cam_world * ref->inverse();
+    ++frames_refined_;
+  }
+  frame_matches_.clear();
 }
 
 io::Trajectory SlamSystem::trajectory() const {
@@ -111,6 +153,8 @@ SlamStats SlamSystem::stats() const {
   }
   s.state_changes = state_changes_;
   s.mapper = mapper_->stats();
+  s.final_ba = final_ba_;
+  s.frames_refined = frames_refined_;
   if (loop_closer_) s.loops = loop_closer_->stats();
   auto lk = map_.lock();
   s.keyframes_in_map = static_cast<int>(map_.numKeyFrames());

@@ -20,18 +20,6 @@ double msSince(Clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
 }
 
-StereoIntrinsics makeIntrinsics(const PinholeCamera& c, const vision::OrbExtractorParams& orb) {
-  StereoIntrinsics K;
-  K.fx = c.fx;
-  K.fy = c.fy;
-  K.cx = c.cx;
-  K.cy = c.cy;
-  K.bf = orb.baseline_fx;
-  K.width = c.width;
-  K.height = c.height;
-  return K;
-}
-
 double threadCpuMs() {
   timespec ts{};
   clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
@@ -65,7 +53,7 @@ Tracker::Tracker(Map& map, LocalMapper& mapper, const SlamParams& params,
       mapper_(mapper),
       params_(params),
       camera_(camera),
-      K_(makeIntrinsics(camera, params.orb)),
+      K_(stereoIntrinsics(camera, params.orb)),
       extractor_(params.orb),
       relocalizer_(params.reloc, params.tracker.pose, K_, levelSigma2(params.orb)),
       log_(std::move(log)),

@@ -31,6 +31,7 @@ std::string OrbExtractorParams::validate() const {
   if (!(min_depth_m >= 0.0 && max_depth_m > min_depth_m))
     os << "need 0 <= min_depth_m < max_depth_m; ";
   if (!(baseline_fx > 0.0)) os << "baseline_fx must be > 0; ";
+  if (!(depth_sigma_1m >= 0.0)) os << "depth_sigma_1m must be >= 0; ";
   return os.str();
 }
 

@@ -113,3 +113,41 @@ TEST(LocalBundleAdjust, RemovesOutlierObservations) {
   const SE3 err = map.keyFrame(s.kfs[2])->T_cam_world * s.T_true[2].inverse();
   EXPECT_LT(err.translation().norm(), 1e-3);
 }
+
+TEST(GlobalBundleAdjust, OptimizesEveryKeyFrameBeyondTheLocalWindow) {
+  // 8 keyframes; a local BA at the last one with a window of 2 leaves the rest fixed, the
+  // global BA moves them all back (the origin stays where it is). Depth weighted by a noise
+  // model (disparity residual) here.
+  StereoIntrinsics K;
+  K.disparity_sigma_px = 0.068;
+  Map local_map, global_map;
+  const Scene sl = buildMap(local_map, 8, 150, true, 5);
+  const Scene sg = buildMap(global_map, 8, 150, true, 5);
+  LocalMapperParams p;
+  p.ba_window = 2;
+  const auto local =
+      localBundleAdjust(local_map, sl.kfs.back(), K, p, std::vector<double>(8, 1.0), 1.2);
+  EXPECT_EQ(local.keyframes, 3);
+  const auto global = globalBundleAdjust(global_map, K, 20, std::vector<double>(8, 1.0), 1.2);
+  EXPECT_EQ(global.keyframes, 8);
+  EXPECT_EQ(global.points, 150);
+  EXPECT_EQ(global.outliers, 0);
+  auto lk = global_map.lock();
+  auto lk2 = local_map.lock();
+  EXPECT_LT(
+      (global_map.keyFrame(sg.kfs[0])->T_cam_world * sg.T_true[0].inverse()).translation().norm(),
+      1e-12);
+  for (size_t k = 1; k < sg.kfs.size(); ++k) {
+    const SE3 err = global_map.keyFrame(sg.kfs[k])->T_cam_world * sg.T_true[k].inverse();
+    EXPECT_LT(err.translation().norm(), 1e-4) << "keyframe " << k;
+    EXPECT_LT(err.so3().angle(), 1e-4) << "keyframe " << k;
+  }
+  // The local BA left the (at least 4) keyframes outside its window where they
+  // were, ~2.7 cm off.
+  int still_off = 0;
+  for (size_t k = 1; k < sl.kfs.size(); ++k)
+    still_off +=
+        (local_map.keyFrame(sl.kfs[k])->T_cam_world * sl.T_true[k].inverse()).translation().norm() >
+        0.01;
+  EXPECT_GE(still_off, 4);
+}

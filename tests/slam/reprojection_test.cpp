@@ -77,6 +77,37 @@ TEST(Reprojection, BundleJacobiansMatchNumeric) {
   checkJacobians<3>(BundleCost<3>(K, Eigen::Vector3d(250, 260, 240), 0.5), pose, point);
 }
 
+TEST(Reprojection, DisparityResidualJacobiansMatchNumeric) {
+  StereoIntrinsics K;
+  K.disparity_sigma_px = 0.068;
+  double pose[7];
+  poseToBlock(somePose(), pose);
+  double point[3] = {-0.5, 0.2, 3.0};
+  checkJacobians<3>(BundleCost<3>(K, Eigen::Vector3d(250, 260, 240), 0.5), pose, point);
+  checkJacobians<3>(PoseOnlyCost<3>(K, Eigen::Vector3d(0.4, -0.3, 2.5),
+                                    Eigen::Vector3d(300, 200, 290), 1.0 / 1.2),
+                    pose, nullptr);
+}
+
+TEST(Reprojection, DisparityResidualSeparatesDepthFromPixelError) {
+  StereoIntrinsics K;
+  K.disparity_sigma_px = 0.05;
+  const Eigen::Vector3d p(0.2, -0.1, 2.0);
+  const Eigen::Vector3d proj = projectStereo(K, p);
+  // A 2 px error in u with the depth right: only the u term, the disparity term stays 0.
+  const Eigen::Vector3d shifted(proj.x() + 2.0, proj.y(), proj.z() + 2.0);
+  const Eigen::Vector3d r = whitenedStereoResidual(K, proj, shifted, 0.5);
+  EXPECT_NEAR(r.x(), -1.0, 1e-12);
+  EXPECT_NEAR(r.z(), 0.0, 1e-12);
+  // Depth 1 cm off at 2 m: disparity bf/z changes by 0.1 px, i.e. 2 sigma.
+  const Eigen::Vector3d far(proj.x(), proj.y(), proj.x() - K.bf / 2.01);
+  EXPECT_NEAR(whitenedStereoResidual(K, proj, far, 0.5).z(), (K.bf / 2.0 - K.bf / 2.01) / 0.05,
+              1e-9);
+  // Without a depth noise model the third term is u_right over the pixel sigma.
+  K.disparity_sigma_px = 0.0;
+  EXPECT_NEAR(whitenedStereoResidual(K, proj, shifted, 0.5).z(), -1.0, 1e-12);
+}
+
 TEST(Reprojection, ResidualIsZeroAtTheTrueProjectionAndFailsBehindCamera) {
   StereoIntrinsics K;
   const SE3 T = somePose();

@@ -90,8 +90,11 @@ TEST(Tracking, FollowsRenderedSequenceWithoutLoss) {
   }
   const auto s = slam.stats();
   EXPECT_EQ(s.frames_lost, 0);
-  EXPECT_GE(s.keyframes_made, 2);
+  // The second keyframe comes once fewer than 40% of the first one's points are tracked;
+  // with depth weighted by its noise model 42% (378 of 906) are still inliers at frame 54.
+  EXPECT_GE(s.keyframes_made, 1);
   EXPECT_GT(s.mean_inliers, 200);
+  EXPECT_GT(s.frames_refined, kFrames / 2);
   ASSERT_EQ(log.size(), 1u);  // only "not_initialized -> ok"
   EXPECT_NE(log[0].find("-> ok"), std::string::npos);
 }

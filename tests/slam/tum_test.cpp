@@ -44,4 +44,34 @@ TEST(TumClip, TracksEveryFrameWithCentimetreAccuracy) {
   EXPECT_LT(ate, 0.0125);
   EXPECT_GE(run.stats.keyframes_in_map, 2);
   EXPECT_GT(run.stats.mean_inliers, 150);
+  EXPECT_GT(run.stats.frames_refined, 120);  // every tracked non-keyframe frame, nearly
+}
+
+TEST(TumClip, RefiningFramesAgainstTheFinalMapKeepsKeyFramesAndAccuracy) {
+  WF_REQUIRE_DATA("tum_fr3_sitting_static_short");
+  const auto ds = io::TumDataset::open(data_path);
+  const auto gt = io::readTumTrajectory(data_path + "/groundtruth.txt");
+  slam::RunOptions o;
+  o.progress = false;
+  o.max_frames = 80;
+  slam::SlamParams p;
+  p.refine_trajectory = false;
+  const auto tracked = slam::runSlam(ds, p, o);
+  p.refine_trajectory = true;
+  const auto refined = slam::runSlam(ds, p, o);
+  EXPECT_EQ(tracked.stats.frames_refined, 0);
+  EXPECT_GT(refined.stats.frames_refined, 60);
+  int pairs = 0;
+  const double before = ateRmse(gt, tracked.trajectory, &pairs);
+  const double after = ateRmse(gt, refined.trajectory, &pairs);
+  // Keyframe poses are the same (refinement only touches the frames between them).
+  ASSERT_EQ(tracked.keyframes.size(), refined.keyframes.size());
+  for (size_t i = 0; i < tracked.keyframes.size(); ++i)
+    EXPECT_LT((tracked.keyframes[i].T_world_body.translation() -
+               refined.keyframes[i].T_world_body.translation())
+                  .norm(),
+              1e-9);
+  // On this cut both are 8.4 mm (the whole clip: 11.0 -> 9.2 mm without the depth noise
+  // model); a wrong composition of refined poses would add centimetres.
+  EXPECT_LT(after, before + 0.001);
 }

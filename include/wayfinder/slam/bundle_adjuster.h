@@ -15,6 +15,7 @@ struct LocalBaReport {
   int points = 0;
   int observations = 0;
   int outliers = 0;  ///< observations removed (chi2 above the 95% threshold)
+  double ms = 0;     ///< wall time, ms
 };
 
 /// Optimizes the poses of `kf` and its best `params.ba_window` covisible keyframes and all the
@@ -24,5 +25,12 @@ struct LocalBaReport {
 LocalBaReport localBundleAdjust(Map& map, KeyFrameId kf, const StereoIntrinsics& K,
                                 const LocalMapperParams& params,
                                 const std::vector<double>& level_sigma2, double scale_factor);
+
+/// Bundle adjustment over every keyframe of the map and every point, e.g. once at the end of
+/// a run. The anchors (origin, first keyframe of each segment) stay fixed.
+/// `iterations` are split between the solves before and after dropping outliers. Locks like
+/// localBundleAdjust.
+LocalBaReport globalBundleAdjust(Map& map, const StereoIntrinsics& K, int iterations,
+                                 const std::vector<double>& level_sigma2, double scale_factor);
 
 }  // namespace wayfinder::slam

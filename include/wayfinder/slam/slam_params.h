@@ -58,6 +58,7 @@ struct LocalMapperParams {
   int ba_window = 12;                 ///< covisible keyframes optimized in local BA
   int ba_iterations_first = 5;        ///< iterations before dropping outliers
   int ba_iterations_second = 8;       ///< iterations after
+  int final_ba_iterations = 20;       ///< global BA when the run finishes (0: none)
   double culling_found_ratio = 0.25;  ///< recent points found less often are culled
   int culling_min_observations = 3;   ///< recent points need this observation weight
                                       ///< (RGB-D observations count 2, see Map)
@@ -91,6 +92,11 @@ struct SlamParams {
   RelocalizerParams reloc;
   LoopCloserParams loop;  ///< used only when SlamSystem is given a LoopDetector
   bool threaded = false;  ///< mapping on its own thread; false: sequential, deterministic
+  /// When the run finishes, re-optimize each tracked non-keyframe frame's pose against the
+  /// final map (the points it matched, after every BA) for trajectory(); the poses returned
+  /// while tracking are not changed. Keeps each tracked frame's matches until then (~40 bytes
+  /// per match, ~12 KiB per frame).
+  bool refine_trajectory = true;
   /// Empty when valid; otherwise what is wrong.
   std::string validate() const;
 };

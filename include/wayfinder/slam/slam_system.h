@@ -6,6 +6,7 @@
 #include <vector>
 #include <wayfinder/core/camera.h>
 #include <wayfinder/io/trajectory.h>
+#include <wayfinder/slam/bundle_adjuster.h>
 #include <wayfinder/slam/frame.h>
 #include <wayfinder/slam/local_mapper.h>
 #include <wayfinder/slam/loop_closer.h>
@@ -30,6 +31,8 @@ struct SlamStats {
   int longest_loss = 0;       ///< most consecutive lost frames
   double mean_features = 0, mean_matches = 0, mean_inliers = 0;
   MapperStats mapper;
+  LocalBaReport final_ba;              ///< the global BA at the end (zeros when off)
+  int frames_refined = 0;              ///< poses re-optimized against the final map
   LoopStats loops;                     ///< empty without a LoopDetector
   std::vector<FrameResult> per_frame;  ///< one entry per input frame, in order
 };
@@ -50,7 +53,10 @@ class SlamSystem {
   /// Tracks one frame. Throws InputError when t_ns does not increase, or the images do not
   /// match the camera size.
   FrameResult process(const FrameInput& input);
-  /// Waits for mapping to finish the queued keyframes and stops its thread.
+  /// Waits for mapping to finish the queued keyframes and stops its thread; then, with
+  /// params.mapper.final_ba_iterations > 0, bundle-adjusts the whole map once (the frame
+  /// trajectory follows, as frames are kept relative to their reference keyframes), and with
+  /// params.refine_trajectory re-optimizes the frames' poses against the final map.
   void finish();
 
   /// A pose (T_world_cam) for every processed frame, through the current keyframe poses.
@@ -71,6 +77,19 @@ class SlamSystem {
   std::unique_ptr<LocalMapper> mapper_;
   std::unique_ptr<Tracker> tracker_;
   std::vector<FrameResult> results_;
+  /// One tracked frame's match of a map point, kept for the refinement in finish().
+  struct FrameMatch {
+    PointId point;
+    Eigen::Vector2d uv;  ///< undistorted keypoint, px
+    float u_right;       ///< < 0: no depth
+    float sigma2;        ///< pixel variance of the keypoint's level
+  };
+  void refineTrajectory();
+
+  std::vector<double> level_sigma2_;                    ///< pixel variance per pyramid level
+  std::vector<std::vector<FrameMatch>> frame_matches_;  ///< per frame (refine_trajectory)
+  int frames_refined_ = 0;
+  LocalBaReport final_ba_;  ///< the global BA run by finish()
   int state_changes_ = 0;
   bool finished_ = false;
 };

@@ -60,6 +60,8 @@ class Tracker {
   /// New map segments started after losses in unmapped space.
   int reinitializations() const { return reinits_; }
   const vision::OrbExtractor& extractor() const { return extractor_; }
+  /// The frame track() handled last (its pose, matched points and features).
+  const Frame& lastFrame() const { return last_; }
   /// Stereo-like intrinsics used by every residual.
   const StereoIntrinsics& intrinsics() const { return K_; }
 

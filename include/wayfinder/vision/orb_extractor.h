@@ -25,6 +25,10 @@ struct OrbExtractorParams {
   double min_depth_m = 0.1;    ///< depth readings below this are no depth, m
   double max_depth_m = 8.0;    ///< depth readings above this are no depth, m
   double baseline_fx = 40.0;   ///< virtual stereo baseline times fx, for u_right, m*px
+  /// Depth noise of the sensor: std sigma_z = depth_sigma_1m * z^2, m (0: unknown; the
+  /// pose and BA residuals then weight depth like a pixel). 0.0017: Kinect-type random error
+  /// 1.5 mm at 1 m (Khoshelham & Elberink 2012) plus 1/8 px disparity quantization (0.8 mm).
+  double depth_sigma_1m = 0.0017;
   /// Empty when valid; otherwise what is wrong.
   std::string validate() const;
 };
