@@ -89,7 +89,8 @@ KeyFrameId LocalMapper::insertKeyFrame(Frame* frame) {
     map_.addObservation(p, id, static_cast<int>(i));
   }
   // Points from depth for unmatched keypoints: all close ones, and at least the closest
-  // min_depth_points even when farther.
+  // min_depth_points even when farther; a new segment's first keyframe has nothing else to
+  // track against, so it takes every depth point (up to max_new_depth_points).
   std::vector<int> cand;
   for (size_t i = 0; i < f.size(); ++i)
     if (f.depth[i] > 0 && !f.dynamic[i] && map_.keyFrame(id)->points[i] == kNoId)
@@ -99,7 +100,8 @@ KeyFrameId LocalMapper::insertKeyFrame(Frame* frame) {
   int made = 0;
   for (int i : cand) {
     if (made >= params_.mapper.max_new_depth_points) break;
-    if (f.depth[i] > params_.tracker.close_depth_m && made >= params_.mapper.min_depth_points)
+    if (f.depth[i] > params_.tracker.close_depth_m && made >= params_.mapper.min_depth_points &&
+        !frame->new_segment)
       break;
     const Eigen::Vector2d& uv = f.undist[i];
     const double z = f.depth[i];
