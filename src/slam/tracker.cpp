@@ -184,6 +184,11 @@ FrameResult Tracker::track(const FrameInput& in) {
   r.T_cam_world = f.T_cam_world;
   r.ref_kf = f.ref_kf;
   r.T_cam_ref = f.T_cam_world * last_kf_pose_.inverse();
+  if (r.relocalized) history_.clear();  // the pose may have jumped into another segment
+  if (r.tracked || r.reinit) {
+    history_.push_back({f.t_ns, f.T_cam_world});
+    if (history_.size() > 10) history_.pop_front();
+  }
   last_tracked_ = r.tracked || r.reinit;  // the pose is tied to the map
   last_ = std::move(f);
   has_last_ = true;
@@ -205,17 +210,18 @@ void Tracker::handleLoss(Frame* f, FrameResult* r, bool was_lost, const std::str
     setState(TrackingState::kLost, *f, why);
     lost_frames_ = 0;
     mappable_lost_ = 0;
-    has_predict_velocity_ = has_velocity_;
-    predict_velocity_ = velocity_;
-    predict_until_ns_ = f->t_ns + secondsToNs(tp.max_predict_s);
+    startPrediction();
   }
   ++lost_frames_;
   has_velocity_ = false;
   f->resetMatches();
-  // The constant-velocity prediction from the last tracked motion, for a while.
+  // The constant-velocity prediction from the recent motion, for a while; then it holds.
   f->T_cam_world = has_last_ ? last_.T_cam_world : SE3();
-  if (has_predict_velocity_ && f->t_ns <= predict_until_ns_)
-    f->T_cam_world = predict_velocity_ * f->T_cam_world;
+  if (has_prediction_) {
+    const double dt =
+        std::min(nsToSeconds(f->t_ns - predict_base_t_ns_), params_.tracker.max_predict_s);
+    f->T_cam_world = SE3::exp(predict_twist_ * dt) * predict_base_;
+  }
   f->ref_kf = has_last_ ? last_.ref_kf : ref_kf_;
   if (!tp.reinit) return;
   // Relocalization has its chance on frames that could start a map (a covered lens does not
@@ -239,8 +245,8 @@ void Tracker::handleLoss(Frame* f, FrameResult* r, bool was_lost, const std::str
   r->inliers = f->numInliers();
   ++reinits_;
   // The motion before the loss goes on (e.g. through a turn).
-  has_velocity_ = has_predict_velocity_;
-  velocity_ = predict_velocity_;
+  has_velocity_ = has_prediction_ && has_last_;
+  if (has_velocity_) velocity_ = f->T_cam_world * last_.T_cam_world.inverse();
   int segment = 0;
   {
     auto lk = map_.lock();
@@ -252,6 +258,39 @@ void Tracker::handleLoss(Frame* f, FrameResult* r, bool was_lost, const std::str
      << " with " << r->inliers << " points from depth (" << with_depth
      << " keypoints with depth) at the predicted pose";
   setState(TrackingState::kOk, *f, os.str());
+}
+
+void Tracker::startPrediction() {
+  // The frames just before a loss are often tracked badly (a jump of several times the
+  // usual step): they are left out, and the velocity is the mean over the rest.
+  has_prediction_ = false;
+  size_t end = history_.size();
+  if (end < 3) return;
+  auto step = [&](size_t k, double* mps, double* dps) {
+    const double dt = std::max(1e-3, nsToSeconds(history_[k].t_ns - history_[k - 1].t_ns));
+    const SE3 d = history_[k].T_cam_world * history_[k - 1].T_cam_world.inverse();
+    *mps = d.translation().norm() / dt;
+    *dps = d.so3().log().norm() * 180.0 / 3.14159265358979323846 / dt;
+  };
+  std::vector<double> mps(end - 1), dps(end - 1);
+  for (size_t k = 1; k < end; ++k) step(k, &mps[k - 1], &dps[k - 1]);
+  auto median = [](std::vector<double> v) {
+    std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+    return v[v.size() / 2];
+  };
+  const double med_m = median(mps), med_d = median(dps);
+  for (int dropped = 0; end >= 3 && dropped < 3; ++dropped) {
+    if (mps[end - 2] <= 2.0 * med_m + 0.5 && dps[end - 2] <= 2.0 * med_d + 20.0) break;
+    --end;
+  }
+  const TrackedPose& first = history_.front();
+  const TrackedPose& base = history_[end - 1];
+  const double span = nsToSeconds(base.t_ns - first.t_ns);
+  if (!(span > 0)) return;
+  predict_base_ = base.T_cam_world;
+  predict_base_t_ns_ = base.t_ns;
+  predict_twist_ = (base.T_cam_world * first.T_cam_world.inverse()).log() / span;
+  has_prediction_ = true;
 }
 
 int Tracker::searchLastFrame(Frame* f, double window) {

@@ -106,15 +106,16 @@ TEST(Reinit, NewSegmentAfterLossInUnmappedSpace) {
   EXPECT_NE(out.log[2].find("re-initialized"), std::string::npos);
   EXPECT_NE(out.log[2].find("lost -> ok"), std::string::npos);
   // Before the gap: the usual accuracy. The segment starts from the constant-velocity
-  // prediction (held after 1 s of loss: 1 frame here, 4 cm), and moves with the truth.
+  // prediction (mean velocity of the last 10 tracked frames, held 1 s after the last of
+  // them: 2 frames here, 8 cm), and moves with the truth.
   for (int i = 0; i < kGapBegin; ++i) EXPECT_LT(error(out.trajectory, i), 0.015) << i;
-  EXPECT_LT(error(out.trajectory, reinit_at), 0.12);
+  EXPECT_LT(error(out.trajectory, reinit_at), 0.16);
   const SE3 truth0 = pose(reinit_at), est0 = out.trajectory[reinit_at].T_world_body;
   for (int i = reinit_at; i < kFrames; ++i) {
     const Eigen::Vector3d d_true = (truth0.inverse() * pose(i)).translation();
     const Eigen::Vector3d d_est = (est0.inverse() * out.trajectory[i].T_world_body).translation();
     EXPECT_LT((d_true - d_est).norm(), 0.02) << i;
-    EXPECT_LT(error(out.trajectory, i), 0.15) << i;
+    EXPECT_LT(error(out.trajectory, i), 0.18) << i;
     if (std::getenv("WF_DEBUG_REINIT"))
       std::printf("frame %d error %.4f m, relative %.4f m\n", i, error(out.trajectory, i),
                   (d_true - d_est).norm());

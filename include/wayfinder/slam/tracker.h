@@ -3,6 +3,7 @@
 /// and the local map, PnP fallback, motion-only optimization, keyframe decision and the
 /// ok / lost / relocalizing state machine.
 
+#include <deque>
 #include <functional>
 #include <memory>
 #include <string>
@@ -73,6 +74,8 @@ class Tracker {
   int optimizeAndDiscard(Frame* f);
   bool needKeyFrame(const Frame& f) const;
   int depthFeatures(const Frame& f) const;
+  /// At a loss: the motion model for the lost frames from the recent tracked poses.
+  void startPrediction();
   /// Lost frame: predicted pose; after the relocalization window, a new segment.
   void handleLoss(Frame* f, FrameResult* r, bool was_lost, const std::string& why);
   void setState(TrackingState s, const Frame& f, const std::string& why);
@@ -105,9 +108,15 @@ class Tracker {
   int lost_frames_ = 0;    ///< lost frames so far, this one included
   int mappable_lost_ = 0;  ///< of them, with min_reinit_points keypoints with depth
   TimeNs mappable_t_ns_ = 0;  ///< time of the first of those
-  TimeNs predict_until_ns_ = 0;
-  bool has_predict_velocity_ = false;
-  SE3 predict_velocity_;  ///< velocity_ when tracking was lost
+  struct TrackedPose {
+    TimeNs t_ns;
+    SE3 T_cam_world;
+  };
+  std::deque<TrackedPose> history_;  ///< the last tracked frames (cleared on relocalization)
+  bool has_prediction_ = false;
+  TimeNs predict_base_t_ns_ = 0;
+  SE3 predict_base_;       ///< the last tracked pose that moved like the ones before it
+  Vector6d predict_twist_;  ///< mean velocity over the history (left-multiplied), per s
   int reinits_ = 0;
 };
 
