@@ -149,8 +149,8 @@ void runBatch(const TrialArgs& a) {
     } else {
       char signs[16];
       std::snprintf(signs, sizeof(signs), "%d/%d", r.signs_read, r.signs_passed);
-      std::printf("%3d %-14s %-14s %4s %7.1f %7.1f %7.1f %5d %5d %5d %5d %5d %8.3f %6s %4d\n",
-                  i, r.from.c_str(), r.to.c_str(), r.success ? "yes" : "NO", r.time_s, r.path_m,
+      std::printf("%3d %-14s %-14s %4s %7.1f %7.1f %7.1f %5d %5d %5d %5d %5d %8.3f %6s %4d\n", i,
+                  r.from.c_str(), r.to.c_str(), r.success ? "yes" : "NO", r.time_s, r.path_m,
                   r.optimal_m, r.instructions, r.near_collisions, r.obstacle_collisions,
                   r.collisions, r.hazard_cues, r.locRmse(), signs, r.lost_frames);
       for (const auto& c : r.collision_log) std::printf("      collision: %s\n", c.c_str());
@@ -194,9 +194,9 @@ void common(CLI::App* c, TrialArgs* a) {
                 "slam (rendered frames -> SLAM -> plan filter) or gt (true pose)")
       ->capture_default_str();
   c->add_option("--slam-restart-after", a->slam_restart_after,
-                 "start SLAM over after this many lost frames in a row (0: never; SLAM "
-                 "re-initializes a new map segment itself, odometry re-anchored on "
-                 "relocalization)")
+                "start SLAM over after this many lost frames in a row (0: never; SLAM "
+                "re-initializes a new map segment itself, odometry re-anchored on "
+                "relocalization)")
       ->capture_default_str();
   c->add_option("--max-time", a->max_time, "give up after this, s (0: 2.5 x optimal + 30 s)");
   c->add_option("--veer", a->veer, "walker veer, deg (1 sigma)")->capture_default_str();

@@ -1,5 +1,6 @@
 #include <cstdlib>
 #include <cstdio>
+#include <ctime>
 #include <wayfinder/core/time.h>
 
 namespace wayfinder {
@@ -76,5 +77,16 @@ std::string formatSeconds(TimeNs t_ns, int decimals) {
                   static_cast<unsigned long long>(f));
   return buf;
 }
+
+namespace {
+double cpuSeconds(clockid_t clock) {
+  timespec ts{};
+  clock_gettime(clock, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
+}  // namespace
+
+double threadCpuSeconds() { return cpuSeconds(CLOCK_THREAD_CPUTIME_ID); }
+double processCpuSeconds() { return cpuSeconds(CLOCK_PROCESS_CPUTIME_ID); }
 
 }  // namespace wayfinder

@@ -222,7 +222,7 @@ class NavSessionGuide : public SessionGuide {
   nav::PlanPose pose_;
   bool guiding_ = false, arrived_ = false, in_transition_ = false;
   TimeNs stop_walking_ns_ = 0;  ///< the walker stands from here on after arriving
-  double s_ = 0.0;  ///< walker's arc length along the route, m
+  double s_ = 0.0;              ///< walker's arc length along the route, m
   TimeNs sim_ns_ = 0, last_real_ns_ = 0, route_start_sim_ns_ = 0, floor_wait_until_ns_ = 0;
   std::string last_text_;
 };

@@ -1,7 +1,5 @@
 #include <wayfinder/sim/trial.h>
 
-#include <time.h>
-
 #include <algorithm>
 #include <cstdio>
 #include <cstdlib>
@@ -10,6 +8,7 @@
 #include <nlohmann/json.hpp>
 #include <numbers>
 #include <random>
+#include <wayfinder/core/time.h>
 #include <wayfinder/core/error.h>
 #include <wayfinder/nav/plan_localizer.h>
 #include <wayfinder/nav/route_planner.h>
@@ -24,12 +23,6 @@ namespace wayfinder::sim {
 namespace {
 
 constexpr double kDeg = std::numbers::pi / 180.0;
-
-double cpuSeconds() {
-  timespec ts{};
-  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
-  return ts.tv_sec + 1e-9 * ts.tv_nsec;
-}
 
 const map::Destination& findPlace(const map::FloorPlan& plan, const std::string& query) {
   if (const map::Destination* d = plan.findDestination(query)) return *d;
@@ -65,7 +58,7 @@ double TrialResult::locRmse() const { return loc_n ? std::sqrt(loc_sq_sum / loc_
 TrialResult runTrial(const map::FloorPlan& plan, const TrialParams& params,
                      const std::function<void(const TrialEvent&)>& on_event) {
   if (auto e = params.validate(); !e.empty()) throw InputError("trial: " + e);
-  const double cpu0 = cpuSeconds();
+  const double cpu0 = processCpuSeconds();
   const auto wall0 = std::chrono::steady_clock::now();
   const map::Destination& from = findPlace(plan, params.from);
   nav::RoutePlanner planner(plan);
@@ -314,7 +307,7 @@ TrialResult runTrial(const map::FloorPlan& plan, const TrialParams& params,
                   sg.read ? "read" : "missed", sg.min_dist);
     res.sign_log.push_back(item);
   }
-  res.cpu_s = cpuSeconds() - cpu0;
+  res.cpu_s = processCpuSeconds() - cpu0;
   res.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
   return res;
 }

@@ -8,18 +8,13 @@
 #include <cstdlib>
 #include <numbers>
 #include <wayfinder/core/error.h>
+#include <wayfinder/core/time.h>
 
 namespace wayfinder::sim {
 
 namespace {
 
 constexpr double kDeg = std::numbers::pi / 180.0;
-
-double threadCpuSeconds() {
-  timespec ts{};
-  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
-  return ts.tv_sec + 1e-9 * ts.tv_nsec;
-}
 
 // Stop / veer / go ahead (our planner cues; warnings are the pipeline's texts).
 bool parseCueRank(const std::string& text) {

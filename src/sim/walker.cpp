@@ -247,8 +247,8 @@ void InstructionFollower::step(double t_s, double dt_s) {
   yaw_rate_ = dy / dt_s;
   // Slower while turning; the step goes where the body faces.
   const double err = std::abs(wrap(*go - pose_.yaw));
-  const double v_want = std::min(hazard_.speedCap(path_m_),
-                                 speed_ * std::max(0.2, 1.0 + wobble_) * std::max(0.2, std::cos(err)));
+  const double v_want = std::min(hazard_.speedCap(path_m_), speed_ * std::max(0.2, 1.0 + wobble_) *
+                                                                std::max(0.2, std::cos(err)));
   // People speed up and slow down smoothly (and SLAM's motion model expects it).
   v_ = std::clamp(v_want, v_ - p_.accel_mps2 * dt_s, v_ + p_.accel_mps2 * dt_s);
   const double v = v_;

@@ -10,6 +10,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/video/tracking.hpp>
+#include <wayfinder/core/time.h>
 #include <wayfinder/core/error.h>
 
 namespace wayfinder::slam {
@@ -19,13 +20,6 @@ using Clock = std::chrono::steady_clock;
 double msSince(Clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
 }
-// CPU time of the calling thread, ms: the cost independent of the machine's load.
-double threadCpuMs() {
-  timespec ts{};
-  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
-  return ts.tv_sec * 1e3 + ts.tv_nsec * 1e-6;
-}
-
 float depthAt(const cv::Mat& d, cv::Point2f p) {
   const int x = static_cast<int>(std::lround(p.x)), y = static_cast<int>(std::lround(p.y));
   if (d.empty() || x < 0 || y < 0 || x >= d.cols || y >= d.rows) return 0.f;
@@ -544,7 +538,7 @@ cv::Mat DynamicFeatureFilter::dynamicMask(const FrameInput& in) {
 
 void DynamicFeatureFilter::computeMask(const FrameInput& in) {
   const auto t0 = Clock::now();
-  const double c0 = threadCpuMs();
+  const double c0 = 1e3 * threadCpuSeconds();
   DynamicFrameStats st;
   cv::Mat grey;
   if (in.rgb.channels() == 3)
@@ -557,7 +551,7 @@ void DynamicFeatureFilter::computeMask(const FrameInput& in) {
   std::vector<cv::Mat> person_masks;
   if (detector_) {
     const auto td = Clock::now();
-    const double cd = threadCpuMs();
+    const double cd = 1e3 * threadCpuSeconds();
     if (frame_ % p_.detect_every == 0) {
       cv::Mat bgr = in.rgb;
       if (bgr.channels() == 1) cv::cvtColor(in.rgb, bgr, cv::COLOR_GRAY2BGR);
@@ -584,20 +578,20 @@ void DynamicFeatureFilter::computeMask(const FrameInput& in) {
       person_masks.push_back(m);
     }
     st.detect_ms = msSince(td);
-    st.detect_cpu_ms = threadCpuMs() - cd;
+    st.detect_cpu_ms = (1e3 * threadCpuSeconds()) - cd;
   }
   st.people = static_cast<int>(people.size());
   MotionResult mr;
   if (motion_) {
     const auto tm = Clock::now();
-    const double cm = threadCpuMs();
+    const double cm = 1e3 * threadCpuSeconds();
     cv::Mat prior = mask_.empty() ? cv::Mat::zeros(grey.size(), CV_8U) : mask_.clone();
     for (const auto& pm : person_masks) prior |= pm;
     mr = motion_->update(grey, in.depth_m, prior);
     st.tracks = static_cast<int>(mr.points.size());
     st.tracks_moving = static_cast<int>(std::count(mr.moving.begin(), mr.moving.end(), 1));
     st.motion_ms = msSince(tm);
-    st.motion_cpu_ms = threadCpuMs() - cm;
+    st.motion_cpu_ms = (1e3 * threadCpuSeconds()) - cm;
   }
   // Fusion.
   std::vector<Held> next_held;
@@ -638,7 +632,7 @@ void DynamicFeatureFilter::computeMask(const FrameInput& in) {
   }
   mask_ = mask;
   st.total_ms = msSince(t0);
-  st.total_cpu_ms = threadCpuMs() - c0;
+  st.total_cpu_ms = (1e3 * threadCpuSeconds()) - c0;
   st.by_epipolar = mr.by_epipolar;
   st.by_reprojection = mr.by_reprojection;
   st.by_depth = mr.by_depth;

@@ -37,6 +37,24 @@ PoseObservation observationOf(const vision::Features& f, int i, const Eigen::Vec
   o.sigma2 = level_sigma2.at(f.keypoints[i].octave);
   return o;
 }
+// A loop candidate and its best covisible neighbours: the loop side.
+std::vector<KeyFrameId> loopSide(const Map& map, KeyFrameId cand_id, int neighbours) {
+  std::vector<KeyFrameId> side = map.keyFrame(cand_id)->bestCovisible(neighbours);
+  side.insert(side.begin(), cand_id);
+  return side;
+}
+
+// The distinct live points seen by these keyframes.
+std::vector<PointId> pointsOf(const Map& map, const std::vector<KeyFrameId>& keyframes) {
+  std::vector<PointId> points;
+  std::unordered_set<PointId> seen;
+  for (KeyFrameId id : keyframes)
+    if (const KeyFrame* kf = map.keyFrame(id))
+      for (PointId p : kf->points)
+        if (p != kNoId && map.point(p) && seen.insert(p).second) points.push_back(p);
+  return points;
+}
+
 }  // namespace
 
 std::string LoopCloserParams::validate() const {
@@ -138,14 +156,8 @@ LoopCloser::Verification LoopCloser::verify(KeyFrameId kf_id, KeyFrameId cand_id
   PoseOptimizationResult opt = optimizePose(pnp.T_cam_world, obs, K_, params_.tracker.pose);
   if (opt.num_inliers < lp.min_pnp_inliers) return v;
   // 3. Guided search: project the points of the candidate and its covisible neighbours.
-  std::vector<KeyFrameId> loop_side = c->bestCovisible(lp.loop_neighbours);
-  loop_side.insert(loop_side.begin(), cand_id);
-  std::vector<PointId> loop_points;
-  std::unordered_set<PointId> seen;
-  for (KeyFrameId id : loop_side)
-    if (const KeyFrame* lk = map_.keyFrame(id))
-      for (PointId p : lk->points)
-        if (p != kNoId && map_.point(p) && seen.insert(p).second) loop_points.push_back(p);
+  const std::vector<PointId> loop_points =
+      pointsOf(map_, loopSide(map_, cand_id, lp.loop_neighbours));
   const SE3 T = opt.T_cam_world;
   const Eigen::Vector3d C = T.inverse().translation();
   std::vector<PointId> taken(k->features.size(), kNoId);
@@ -300,8 +312,7 @@ int LoopCloser::closeLoop(KeyFrameId kf_id, KeyFrameId cand_id, const Verificati
       for (KeyFrameId id : ids)
         if (map_.keyFrame(id)->segment == kf_segment) moved.insert(id);
     moved.erase(cand_id);
-    for (KeyFrameId id : map_.keyFrame(cand_id)->bestCovisible(lp.loop_neighbours))
-      moved.erase(id);
+    for (KeyFrameId id : map_.keyFrame(cand_id)->bestCovisible(lp.loop_neighbours)) moved.erase(id);
   }
   moved.erase(map_.originKeyFrame());
   for (KeyFrameId id : ids) {
@@ -379,14 +390,8 @@ int LoopCloser::closeLoop(KeyFrameId kf_id, KeyFrameId cand_id, const Verificati
       ++fused;
     }
   }
-  std::vector<KeyFrameId> loop_side = map_.keyFrame(cand_id)->bestCovisible(lp.loop_neighbours);
-  loop_side.insert(loop_side.begin(), cand_id);
-  std::vector<PointId> loop_points;
-  std::unordered_set<PointId> seen;
-  for (KeyFrameId id : loop_side)
-    if (const KeyFrame* lk = map_.keyFrame(id))
-      for (PointId p : lk->points)
-        if (p != kNoId && map_.point(p) && seen.insert(p).second) loop_points.push_back(p);
+  const std::vector<KeyFrameId> loop_side = loopSide(map_, cand_id, lp.loop_neighbours);
+  const std::vector<PointId> loop_points = pointsOf(map_, loop_side);
   for (KeyFrameId t : current_side) fused += fuseInto(t, loop_points);
   std::unordered_set<PointId> touched;
   for (KeyFrameId t : current_side)

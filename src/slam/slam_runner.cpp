@@ -1,8 +1,8 @@
 #include <wayfinder/slam/slam_runner.h>
 
 #include <sys/resource.h>
-#include <time.h>
 
+#include <wayfinder/core/time.h>
 #include <wayfinder/core/progress.h>
 #include <wayfinder/slam/bounded_queue.h>
 #include <algorithm>
@@ -19,11 +19,6 @@ namespace {
 using Clock = std::chrono::steady_clock;
 double msSince(Clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
-}
-double processCpuMs() {
-  timespec ts{};
-  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
-  return ts.tv_sec * 1e3 + ts.tv_nsec * 1e-6;
 }
 size_t frameCount(const io::TumDataset& ds, const RunOptions& o) {
   size_t n = ds.frames().size();
@@ -132,7 +127,7 @@ BaselineRun runRgbdOdometry(const io::TumDataset& ds, const RunOptions& o) {
     cv::Mat depth = ds.loadDepth(i);
     depth.setTo(std::numeric_limits<float>::quiet_NaN(), depth == 0);  // no reading
     const auto tf = Clock::now();
-    const double cpu0 = processCpuMs();
+    const double cpu0 = 1e3 * processCpuSeconds();
     auto cur = cv::rgbd::OdometryFrame::create(gray, depth);
     if (prev) {
       cv::Mat Rt;
@@ -149,7 +144,7 @@ BaselineRun runRgbdOdometry(const io::TumDataset& ds, const RunOptions& o) {
       }
     }
     run.frame_ms.push_back(msSince(tf));
-    run.frame_cpu_ms.push_back(processCpuMs() - cpu0);
+    run.frame_cpu_ms.push_back((1e3 * processCpuSeconds()) - cpu0);
     prev = cur;
     run.trajectory.push_back({ds.frames()[i].t_ns, T_world_cam});
   }

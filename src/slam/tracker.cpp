@@ -1,7 +1,5 @@
 #include <wayfinder/slam/tracker.h>
 
-#include <time.h>
-
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -9,6 +7,7 @@
 #include <sstream>
 #include <unordered_map>
 #include <unordered_set>
+#include <wayfinder/core/time.h>
 #include <wayfinder/core/error.h>
 #include <wayfinder/slam/pose_optimizer.h>
 
@@ -18,12 +17,6 @@ namespace {
 using Clock = std::chrono::steady_clock;
 double msSince(Clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
-}
-
-double threadCpuMs() {
-  timespec ts{};
-  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
-  return ts.tv_sec * 1e3 + ts.tv_nsec * 1e-6;
 }
 
 std::vector<double> levelSigma2(const vision::OrbExtractorParams& orb) {
@@ -73,7 +66,7 @@ void Tracker::setState(TrackingState s, const Frame& f, const std::string& why) 
 
 FrameResult Tracker::track(const FrameInput& in) {
   const auto t_start = Clock::now();
-  const double cpu_start = threadCpuMs();
+  const double cpu_start = 1e3 * threadCpuSeconds();
   FrameResult r;
   Frame f;
   f.index = next_index_++;
@@ -193,7 +186,7 @@ FrameResult Tracker::track(const FrameInput& in) {
   last_ = std::move(f);
   has_last_ = true;
   r.total_ms = msSince(t_start);
-  r.total_cpu_ms = threadCpuMs() - cpu_start;
+  r.total_cpu_ms = (1e3 * threadCpuSeconds()) - cpu_start;
   return r;
 }
 
@@ -254,9 +247,8 @@ void Tracker::handleLoss(Frame* f, FrameResult* r, bool was_lost, const std::str
   }
   std::ostringstream os;
   os << "re-initialized after " << lost_frames_ << " lost frames (" << mappable_lost_
-     << " with depth to map): new map segment " << segment
-     << " with " << r->inliers << " points from depth (" << with_depth
-     << " keypoints with depth) at the predicted pose";
+     << " with depth to map): new map segment " << segment << " with " << r->inliers
+     << " points from depth (" << with_depth << " keypoints with depth) at the predicted pose";
   setState(TrackingState::kOk, *f, os.str());
 }
 

@@ -27,4 +27,10 @@ bool parseSecondsToNs(const std::string& text, TimeNs* t_ns);
 /// Formats ns as seconds with 6 decimals (TUM style).
 std::string formatSeconds(TimeNs t_ns, int decimals = 6);
 
+/// CPU time used so far by the calling thread, s: a cost measure that does not grow with the
+/// machine's load (unlike wall time).
+double threadCpuSeconds();
+/// CPU time used so far by the whole process (all threads), s.
+double processCpuSeconds();
+
 }  // namespace wayfinder

@@ -61,9 +61,9 @@ struct LocalPlannerParams {
   /// direction to the route's waypoint (then the same at 0.6 x the length); none free: not
   /// found (stop). Frontiers and RRT are not used in this mode.
   bool scan_first = false;
-  double scan_length_m = 2.5;  ///< m
-  double scan_max_deg = 60.0;  ///< deg
-  double scan_step_deg = 5.0;  ///< deg
+  double scan_length_m = 2.5;   ///< m
+  double scan_max_deg = 60.0;   ///< deg
+  double scan_step_deg = 5.0;   ///< deg
   double scan_side_deg = 20.0;  ///< extra cost of passing on the other side than last plan, deg
   /// Empty when valid; otherwise what is wrong.
   std::string validate() const;

@@ -81,16 +81,16 @@ struct TrialResult {
   int body_collisions = 0;      ///< the body disc touched an obstacle (once per encounter)
   int step_falls = 0;           ///< steps crossed without a warning acted on
   std::vector<std::string> collision_log;  ///< what was hit, when
-  int hazard_warnings = 0;      ///< obstacle / step / person warnings spoken
-  int hazard_cues = 0;          ///< "Stop" / "Veer left|right" / "Go ahead" spoken
+  int hazard_warnings = 0;                 ///< obstacle / step / person warnings spoken
+  int hazard_cues = 0;                     ///< "Stop" / "Veer left|right" / "Go ahead" spoken
   int walker_stops = 0, walker_veers = 0;  ///< stop and veer cues the walker acted on
-  double obstacle_cpu_s = 0;    ///< obstacle perception's thread CPU (rendering excluded), s
+  double obstacle_cpu_s = 0;  ///< obstacle perception's thread CPU (rendering excluded), s
   int frames = 0, lost_frames = 0;
-  int slam_restarts = 0;  ///< new SLAM systems started after losses (slam_restart_after)
-  int slam_reinits = 0;   ///< new map segments SLAM started itself after losses
+  int slam_restarts = 0;         ///< new SLAM systems started after losses (slam_restart_after)
+  int slam_reinits = 0;          ///< new map segments SLAM started itself after losses
   int slam_relocalizations = 0;  ///< losses SLAM ended by finding its map again
-  double loc_sq_sum = 0;  ///< sum of squared position errors of the engine's pose, m^2
-  int loc_n = 0;          ///< frames in loc_sq_sum
+  double loc_sq_sum = 0;         ///< sum of squared position errors of the engine's pose, m^2
+  int loc_n = 0;                 ///< frames in loc_sq_sum
   double loc_max_m = 0;
   double locRmse() const;
   std::optional<double> localized_after_s;

@@ -29,9 +29,9 @@ struct LoopCloserParams {
   double segment_extra_m = 1.0;
   double segment_extra_deg = 30.0;
   double segment_link_weight = 0.01;
-  int pose_graph_iterations = 50;       ///< Levenberg-Marquardt iterations
-  int cooldown_keyframes = 5;           ///< keyframes after a closed loop with no detection
-  bool local_ba = true;                 ///< local BA around the keyframe after closing
+  int pose_graph_iterations = 50;  ///< Levenberg-Marquardt iterations
+  int cooldown_keyframes = 5;      ///< keyframes after a closed loop with no detection
+  bool local_ba = true;            ///< local BA around the keyframe after closing
   /// Empty when valid; otherwise what is wrong.
   std::string validate() const;
 };

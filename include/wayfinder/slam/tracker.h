@@ -35,18 +35,18 @@ struct FrameResult {
   KeyFrameId ref_kf = kNoId;  ///< reference keyframe
   SE3 T_cam_ref;              ///< pose relative to the reference keyframe
   int features = 0;
-  int matches = 0;          ///< map-point matches before the final optimization
-  int inliers = 0;          ///< after it
-  bool keyframe = false;    ///< a keyframe was made from this frame
+  int matches = 0;           ///< map-point matches before the final optimization
+  int inliers = 0;           ///< after it
+  bool keyframe = false;     ///< a keyframe was made from this frame
   bool relocalized = false;  ///< found again in the map after a loss (the pose may jump)
   bool reinit = false;       ///< a new map segment started here (pose predicted, not tracked)
   int segment = 0;           ///< map segment of the reference keyframe
-  double extract_ms = 0;    ///< ORB extraction
-  double motion_ms = 0;     ///< prediction / reference / relocalization stage
-  double local_map_ms = 0;  ///< local-map projection and optimization
-  double keyframe_ms = 0;   ///< keyframe insertion (sequential mode includes mapping)
-  double total_ms = 0;      ///< all of tracking for this frame (wall clock)
-  double total_cpu_ms = 0;  ///< the same in CPU time of the tracking thread
+  double extract_ms = 0;     ///< ORB extraction
+  double motion_ms = 0;      ///< prediction / reference / relocalization stage
+  double local_map_ms = 0;   ///< local-map projection and optimization
+  double keyframe_ms = 0;    ///< keyframe insertion (sequential mode includes mapping)
+  double total_ms = 0;       ///< all of tracking for this frame (wall clock)
+  double total_cpu_ms = 0;   ///< the same in CPU time of the tracking thread
 };
 
 /// Tracks frames against the map. Thread-safety: call track() from one thread.
@@ -105,8 +105,8 @@ class Tracker {
   int probation_left_ = 0;
   int segment_keyframes_ = 0;  ///< keyframes made since the last (re-)initialization
   // While lost:
-  int lost_frames_ = 0;    ///< lost frames so far, this one included
-  int mappable_lost_ = 0;  ///< of them, with min_reinit_points keypoints with depth
+  int lost_frames_ = 0;       ///< lost frames so far, this one included
+  int mappable_lost_ = 0;     ///< of them, with min_reinit_points keypoints with depth
   TimeNs mappable_t_ns_ = 0;  ///< time of the first of those
   struct TrackedPose {
     TimeNs t_ns;
@@ -115,7 +115,7 @@ class Tracker {
   std::deque<TrackedPose> history_;  ///< the last tracked frames (cleared on relocalization)
   bool has_prediction_ = false;
   TimeNs predict_base_t_ns_ = 0;
-  SE3 predict_base_;       ///< the last tracked pose that moved like the ones before it
+  SE3 predict_base_;        ///< the last tracked pose that moved like the ones before it
   Vector6d predict_twist_;  ///< mean velocity over the history (left-multiplied), per s
   int reinits_ = 0;
 };
