@@ -31,7 +31,8 @@ CREATE TABLE cameras(id INTEGER PRIMARY KEY, width INTEGER, height INTEGER, fx R
 CREATE TABLE keyframes(id INTEGER PRIMARY KEY, t_ns INTEGER NOT NULL, camera_id INTEGER NOT NULL,
   tx REAL, ty REAL, tz REAL, qx REAL, qy REAL, qz REAL, qw REAL, parent INTEGER NOT NULL,
   num_keypoints INTEGER NOT NULL, keypoints BLOB NOT NULL, descriptors BLOB NOT NULL,
-  depths BLOB NOT NULL, thumbnail BLOB NOT NULL);
+  depths BLOB NOT NULL, thumbnail BLOB NOT NULL, segment INTEGER NOT NULL,
+  segment_start INTEGER NOT NULL);
 CREATE TABLE map_points(id INTEGER PRIMARY KEY, x REAL, y REAL, z REAL, nx REAL, ny REAL,
   nz REAL, min_distance REAL, max_distance REAL, descriptor BLOB NOT NULL);
 CREATE TABLE observations(point_id INTEGER NOT NULL, keyframe_id INTEGER NOT NULL,
@@ -139,7 +140,7 @@ void writeAll(SQLite::Database& db, const MapData& m) {
   for (const auto& kf : m.keyframes) kfs.push_back(&kf);
   std::sort(kfs.begin(), kfs.end(), [](auto* a, auto* b) { return a->id < b->id; });
   {
-    SQLite::Statement st(db, "INSERT INTO keyframes VALUES(?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?)");
+    SQLite::Statement st(db, "INSERT INTO keyframes VALUES(?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?)");
     for (const MapKeyframe* kf : kfs) {
       st.bind(1, kf->id);
       st.bind(2, static_cast<int64_t>(kf->t_ns));
@@ -157,6 +158,8 @@ void writeAll(SQLite::Database& db, const MapData& m) {
       bindBlob(st, 14, desc.data, desc.total() * desc.elemSize());
       bindBlob(st, 15, kf->depths.data(), kf->depths.size() * sizeof(float));
       bindBlob(st, 16, kf->thumbnail_jpeg.data(), kf->thumbnail_jpeg.size());
+      st.bind(17, kf->segment);
+      st.bind(18, kf->segment_start ? 1 : 0);
       st.exec();
       st.reset();
     }
@@ -238,9 +241,11 @@ std::string MapData::validate() const {
       return "keyframe " + std::to_string(kf.id) + ": depths size differs from keypoints";
     kf_sizes[kf.id] = n;
   }
-  for (const auto& kf : keyframes)
+  for (const auto& kf : keyframes) {
     if (kf.parent >= 0 && !kf_ids.count(kf.parent))
       return "keyframe " + std::to_string(kf.id) + " has a missing parent";
+    if (kf.segment < 0) return "keyframe " + std::to_string(kf.id) + " has a negative segment";
+  }
   std::set<int64_t> pt_ids;
   for (const auto& p : points) {
     if (p.id < 0 || !pt_ids.insert(p.id).second)
@@ -309,6 +314,7 @@ MapData loadMap(const std::string& path) {
   auto db = detail::openChecked(path);
   MapData m;
   try {
+    const int version = detail::schemaVersion(*db);
     {
       SQLite::Statement st(*db, "SELECT key, value FROM meta ORDER BY key");
       while (st.executeStep()) m.meta[st.getColumn(0).getString()] = st.getColumn(1).getString();
@@ -377,6 +383,10 @@ MapData loadMap(const std::string& path) {
         if (depth.size) std::memcpy(kf.depths.data(), depth.data, depth.size);
         const auto thumb = blobOf(st.getColumn(15));
         kf.thumbnail_jpeg.assign(thumb.data, thumb.data + thumb.size);
+        if (version >= 2) {  // version 1 has no segments: all keyframes in segment 0
+          kf.segment = st.getColumn(16).getInt();
+          kf.segment_start = st.getColumn(17).getInt() != 0;
+        }
         kf.point_ids.assign(static_cast<size_t>(n), -1);
         kf_index[kf.id] = m.keyframes.size();
         m.keyframes.push_back(std::move(kf));

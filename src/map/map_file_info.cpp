@@ -81,10 +81,11 @@ std::unique_ptr<SQLite::Database> openChecked(const std::string& path) {
     SQLite::Statement v(*db, "SELECT version FROM schema_version");
     if (!v.executeStep()) throw InputError("map '" + path + "' has an empty schema_version");
     const int64_t version = v.getColumn(0).getInt64();
-    if (version != kMapSchemaVersion) {
+    if (version < kOldestReadableMapSchemaVersion || version > kMapSchemaVersion) {
       throw InputError("map '" + path + "' has schema version " + std::to_string(version) +
-                       "; this wayfinder reads version " + std::to_string(kMapSchemaVersion) +
-                       " (rebuild the map with `wayfinder map`)");
+                       "; this wayfinder reads versions " +
+                       std::to_string(kOldestReadableMapSchemaVersion) + " to " +
+                       std::to_string(kMapSchemaVersion) + " (rebuild the map with `wayfinder map`)");
     }
   } catch (const SQLite::Exception& e) {
     throw InputError("map '" + path + "' is damaged or not a map: " + e.what());
@@ -92,12 +93,16 @@ std::unique_ptr<SQLite::Database> openChecked(const std::string& path) {
   return db;
 }
 
+int schemaVersion(SQLite::Database& db) {
+  return db.execAndGet("SELECT version FROM schema_version").getInt();
+}
+
 }  // namespace detail
 
 MapSummary readMapSummary(const std::string& path) {
   auto db = detail::openChecked(path);
   MapSummary s;
-  s.schema_version = kMapSchemaVersion;
+  s.schema_version = detail::schemaVersion(*db);
   s.file_bytes = static_cast<int64_t>(fs::file_size(path));
   try {
     auto count = [&](const char* sql) { return db->execAndGet(sql).getInt64(); };
@@ -112,6 +117,9 @@ MapSummary readMapSummary(const std::string& path) {
     s.observations = count("SELECT count(*) FROM observations");
     s.covisibility_edges = count("SELECT count(*) FROM covisibility");
     s.places = count("SELECT count(*) FROM places");
+    s.segments = s.schema_version >= 2
+                     ? count("SELECT count(DISTINCT segment) FROM keyframes")
+                     : (s.keyframes > 0 ? 1 : 0);
     s.vocabulary_bytes = count("SELECT coalesce(sum(length(data)), 0) FROM vocabulary");
     s.floorplan_bytes = count("SELECT coalesce(sum(length(json)), 0) FROM floorplan");
     {
@@ -163,7 +171,8 @@ std::string MapSummary::toText() const {
   os << file_bytes / 1048576.0 << " MiB)\n";
   for (const auto& [k, v] : meta) os << "meta " << k << " = " << v << "\n";
   os << "cameras         " << cameras << "\n";
-  os << "keyframes       " << keyframes << " (" << keypoints << " keypoints)\n";
+  os << "keyframes       " << keyframes << " (" << keypoints << " keypoints, " << segments
+     << (segments == 1 ? " segment" : " segments") << ")\n";
   os << "map points      " << points << " (" << observations << " observations)\n";
   os << "covisibility    " << covisibility_edges << " edges\n";
   os << "places          " << places << " (vocabulary " << vocabulary_bytes << " bytes, "

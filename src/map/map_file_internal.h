@@ -20,8 +20,12 @@ inline BlobView blobOf(const SQLite::Column& c) {
 
 /// Opens a map read-only after checking, in order: the file exists (IoError), it is an
 /// SQLite database (InputError), it is not truncated, it passes PRAGMA quick_check, it has a
-/// schema_version of kMapSchemaVersion (InputError naming both versions otherwise).
+/// schema_version from kOldestReadableMapSchemaVersion to kMapSchemaVersion (InputError naming
+/// the versions otherwise).
 std::unique_ptr<SQLite::Database> openChecked(const std::string& path);
+
+/// The schema version of a database openChecked accepted.
+int schemaVersion(SQLite::Database& db);
 
 /// 64-bit FNV-1a hash.
 uint64_t fnv1a(const void* data, size_t n);

@@ -32,6 +32,8 @@ MapData mapDataFromSlam(const slam::Map& map, const PinholeCamera& camera,
     out.t_ns = kf->t_ns;
     out.T_world_cam = kf->T_cam_world.inverse();
     out.parent = present.count(kf->parent) ? kf->parent : -1;
+    out.segment = kf->segment;
+    out.segment_start = kf->segment_start;
     out.keypoints = kf->features.keypoints;
     out.descriptors = kf->features.descriptors.clone();
     out.depths = kf->features.depth;

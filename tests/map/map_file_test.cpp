@@ -217,8 +217,43 @@ TEST_F(MapFileTest, WrongSchemaVersionNamesBoth) {
   }
   const std::string err = errorOf([&] { wm::loadMap(path("a.wfmap")); });
   EXPECT_NE(err.find("schema version 99"), std::string::npos) << err;
-  EXPECT_NE(err.find("reads version 1"), std::string::npos) << err;
+  EXPECT_NE(err.find("reads versions 1 to 2"), std::string::npos) << err;
   EXPECT_THROW(wm::readMapSummary(path("a.wfmap")), InputError);
+}
+
+TEST_F(MapFileTest, SegmentsRoundTripAndVersion1StillLoads) {
+  wm::MapData m = sampleMap();
+  for (auto& kf : m.keyframes) kf.segment = kf.id >= 13 ? 2 : 0;
+  m.keyframes[3].segment_start = true;  // id 13
+  wm::saveMap(path("a.wfmap"), m);
+  const wm::MapData back = wm::loadMap(path("a.wfmap"));
+  ASSERT_EQ(back.keyframes.size(), 6u);
+  for (const auto& kf : back.keyframes) {
+    EXPECT_EQ(kf.segment, kf.id >= 13 ? 2 : 0) << kf.id;
+    EXPECT_EQ(kf.segment_start, kf.id == 13) << kf.id;
+  }
+  EXPECT_EQ(wm::readMapSummary(path("a.wfmap")).segments, 2);
+  // A version-1 file (written before segments were stored) loads with every keyframe in
+  // segment 0.
+  {
+    SQLite::Database db(path("a.wfmap"), SQLite::OPEN_READWRITE);
+    db.exec(
+        "ALTER TABLE keyframes DROP COLUMN segment_start; ALTER TABLE keyframes DROP COLUMN "
+        "segment; UPDATE schema_version SET version = 1");
+  }
+  const wm::MapData old = wm::loadMap(path("a.wfmap"));
+  ASSERT_EQ(old.keyframes.size(), 6u);
+  for (const auto& kf : old.keyframes) {
+    EXPECT_EQ(kf.segment, 0);
+    EXPECT_FALSE(kf.segment_start);
+  }
+  EXPECT_EQ(old.points.size(), m.points.size());
+  const wm::MapSummary s = wm::readMapSummary(path("a.wfmap"));
+  EXPECT_EQ(s.schema_version, 1);
+  EXPECT_EQ(s.segments, 1);
+  // A negative segment is refused before writing.
+  m.keyframes[0].segment = -1;
+  EXPECT_THROW(wm::saveMap(path("b.wfmap"), m), InputError);
 }
 
 TEST_F(MapFileTest, InconsistentRowsAreInputError) {
@@ -257,8 +292,9 @@ TEST_F(MapFileTest, FailedSaveLeavesExistingMapIntact) {
 TEST_F(MapFileTest, SummaryCountsAndLength) {
   wm::saveMap(path("a.wfmap"), sampleMap());
   const wm::MapSummary s = wm::readMapSummary(path("a.wfmap"));
-  EXPECT_EQ(s.schema_version, 1);
+  EXPECT_EQ(s.schema_version, 2);
   EXPECT_EQ(s.keyframes, 6);
+  EXPECT_EQ(s.segments, 1);
   EXPECT_EQ(s.keypoints, 180);
   EXPECT_EQ(s.points, 40);
   EXPECT_EQ(s.covisibility_edges, 5);

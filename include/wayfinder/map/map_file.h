@@ -19,8 +19,10 @@
 
 namespace wayfinder::map {
 
-/// Schema version written by this build; files with another version are refused.
-constexpr int kMapSchemaVersion = 1;
+/// Schema version written by this build. Version 1 (no map segments) is still read, its
+/// keyframes all in segment 0; other versions are refused.
+constexpr int kMapSchemaVersion = 2;
+constexpr int kOldestReadableMapSchemaVersion = 1;
 
 /// A keyframe as stored. Index i of keypoints, descriptors rows, depths and point_ids all
 /// refer to the same feature.
@@ -30,6 +32,8 @@ struct MapKeyframe {
   int camera_id = 0;                    ///< index into MapData::cameras
   SE3 T_world_cam;                      ///< camera to world
   int64_t parent = -1;                  ///< spanning-tree parent keyframe, -1: none
+  int segment = 0;             ///< SLAM map segment (slam/map.h: re-initializations), >= 0
+  bool segment_start = false;  ///< the first keyframe of a re-initialized segment
   std::vector<cv::KeyPoint> keypoints;  ///< distorted level-0 pixels (x, y, size, angle,
                                         ///< response, octave are stored; class_id is not)
   cv::Mat descriptors;                  ///< CV_8U, keypoints.size() x 32
@@ -98,7 +102,8 @@ MapData loadMap(const std::string& path);
 
 /// What `wayfinder map info` prints, read without loading descriptors.
 struct MapSummary {
-  int schema_version = 0;
+  int schema_version = 0;  ///< of the file (1 or 2)
+  int64_t segments = 0;    ///< distinct map segments among the keyframes
   int64_t file_bytes = 0;
   std::map<std::string, std::string> meta;
   int64_t cameras = 0, keyframes = 0, keypoints = 0, points = 0, observations = 0;
