@@ -8,7 +8,9 @@
 #include <wayfinder/slam/dynamic_filter.h>
 #include <CLI/CLI.hpp>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
+#include <map>
 #include <ctime>
 #include <fstream>
 #include <memory>
@@ -44,18 +46,40 @@ std::optional<wayfinder::eval::AteResult> ateOf(const wayfinder::io::TumDataset&
   return wayfinder::eval::computeAte(gt, est);
 }
 
-void printLoops(const char* label, const wayfinder::slam::LoopStats& l) {
+double rotationDeg(const wayfinder::SE3& T) {
+  const Eigen::Quaterniond& q = T.quaternion();
+  return 2.0 * std::atan2(q.vec().norm(), std::abs(q.w())) * 180.0 / 3.14159265358979323846;
+}
+
+// Prints each closed loop; with ground truth also how far its verified relative pose (and the
+// estimate before closing) is from the true relative pose of the two keyframes.
+void printLoops(const char* label, const wayfinder::slam::LoopStats& l,
+                const wayfinder::io::TumDataset& ds) {
   std::printf(
       "%sloops: %d keyframes checked, %d consistent candidates, %d closed (%d between map "
       "segments), %d rejected by geometry, %d by the correction check\n",
       label, l.keyframes_checked, l.candidates, l.accepted, l.segments_merged, l.rejected_geometry,
       l.rejected_correction);
-  for (const auto& e : l.loops)
+  std::map<int64_t, wayfinder::SE3> gt;
+  for (const auto& f : ds.frames())
+    if (f.T_world_cam_gt) gt[f.t_ns] = *f.T_world_cam_gt;
+  for (const auto& e : l.loops) {
     std::printf(
         "  loop: keyframe %lld -> %lld, %d inliers, correction %.3f m %.2f deg after %.1f m, "
-        "%d points fused, %.0f ms\n",
+        "%d points fused, %.0f ms",
         static_cast<long long>(e.keyframe), static_cast<long long>(e.candidate), e.inliers,
         e.correction_m, e.correction_deg, e.path_m, e.points_fused, e.ms);
+    const auto a = gt.find(e.t_candidate_ns), b = gt.find(e.t_keyframe_ns);
+    if (a != gt.end() && b != gt.end()) {
+      const wayfinder::SE3 truth = a->second.inverse() * b->second;  // T_cand_kf
+      const wayfinder::SE3 loop_err = truth.inverse() * e.T_cand_kf;
+      const wayfinder::SE3 before_err = truth.inverse() * e.T_cand_kf_before;
+      std::printf("; vs truth: loop edge off %.3f m %.2f deg, estimate before %.3f m %.2f deg",
+                  loop_err.translation().norm(), rotationDeg(loop_err),
+                  before_err.translation().norm(), rotationDeg(before_err));
+    }
+    std::printf("\n");
+  }
 }
 
 }  // namespace
@@ -145,7 +169,7 @@ void addCommand_map(CLI::App& app) {
     wayfinder::map::MapData m =
         wayfinder::map::buildMapFromDataset(ds, voc ? &*voc : nullptr, p, &rep);
     const char* label = p.loop_closing ? "loop on: " : "loop off: ";
-    if (p.loop_closing) printLoops(label, rep.loops);
+    if (p.loop_closing) printLoops(label, rep.loops, ds);
     if (const auto ate = ateOf(ds, rep.trajectory)) {
       std::printf("%sATE RMSE %.3f m (median %.3f, max %.3f) over %d frames\n", label,
                   ate->stats.rmse, ate->stats.median, ate->stats.max, ate->stats.count);

@@ -257,6 +257,10 @@ bool LoopCloser::process(KeyFrameId kf) {
       ev.correction_deg = drot;
       ev.path_m = path;
       ev.merged_segments = across;
+      ev.t_keyframe_ns = k->t_ns;
+      ev.t_candidate_ns = map_.keyFrame(cand)->t_ns;
+      ev.T_cand_kf = map_.keyFrame(cand)->T_cam_world * T_world_new;
+      ev.T_cand_kf_before = map_.keyFrame(cand)->T_cam_world * k->T_cam_world.inverse();
       break;
     }
     if (accepted != kNoId) {

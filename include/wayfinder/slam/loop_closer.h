@@ -43,6 +43,10 @@ struct LoopEvent {
   double path_m = 0;             ///< path length between candidate and keyframe, m
   int points_fused = 0;          ///< duplicated points merged or observations added
   bool merged_segments = false;  ///< the loop joined two map segments (the newer was moved)
+  TimeNs t_keyframe_ns = 0;      ///< the keyframes' times (to compare with ground truth)
+  TimeNs t_candidate_ns = 0;
+  SE3 T_cand_kf;                 ///< the verified relative pose (loop edge), cand <- kf
+  SE3 T_cand_kf_before;          ///< the same relative pose from the estimates before closing
   double ms = 0;                 ///< verification + closing + BA, wall clock
 };
 
