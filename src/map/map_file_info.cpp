@@ -82,10 +82,10 @@ std::unique_ptr<SQLite::Database> openChecked(const std::string& path) {
     if (!v.executeStep()) throw InputError("map '" + path + "' has an empty schema_version");
     const int64_t version = v.getColumn(0).getInt64();
     if (version < kOldestReadableMapSchemaVersion || version > kMapSchemaVersion) {
-      throw InputError("map '" + path + "' has schema version " + std::to_string(version) +
-                       "; this wayfinder reads versions " +
-                       std::to_string(kOldestReadableMapSchemaVersion) + " to " +
-                       std::to_string(kMapSchemaVersion) + " (rebuild the map with `wayfinder map`)");
+      throw InputError(
+          "map '" + path + "' has schema version " + std::to_string(version) +
+          "; this wayfinder reads versions " + std::to_string(kOldestReadableMapSchemaVersion) +
+          " to " + std::to_string(kMapSchemaVersion) + " (rebuild the map with `wayfinder map`)");
     }
   } catch (const SQLite::Exception& e) {
     throw InputError("map '" + path + "' is damaged or not a map: " + e.what());
@@ -117,9 +117,8 @@ MapSummary readMapSummary(const std::string& path) {
     s.observations = count("SELECT count(*) FROM observations");
     s.covisibility_edges = count("SELECT count(*) FROM covisibility");
     s.places = count("SELECT count(*) FROM places");
-    s.segments = s.schema_version >= 2
-                     ? count("SELECT count(DISTINCT segment) FROM keyframes")
-                     : (s.keyframes > 0 ? 1 : 0);
+    s.segments = s.schema_version >= 2 ? count("SELECT count(DISTINCT segment) FROM keyframes")
+                                       : (s.keyframes > 0 ? 1 : 0);
     s.vocabulary_bytes = count("SELECT coalesce(sum(length(data)), 0) FROM vocabulary");
     s.floorplan_bytes = count("SELECT coalesce(sum(length(json)), 0) FROM floorplan");
     {

@@ -32,8 +32,8 @@ struct MapKeyframe {
   int camera_id = 0;                    ///< index into MapData::cameras
   SE3 T_world_cam;                      ///< camera to world
   int64_t parent = -1;                  ///< spanning-tree parent keyframe, -1: none
-  int segment = 0;             ///< SLAM map segment (slam/map.h: re-initializations), >= 0
-  bool segment_start = false;  ///< the first keyframe of a re-initialized segment
+  int segment = 0;                      ///< SLAM map segment (slam/map.h: re-initializations), >= 0
+  bool segment_start = false;           ///< the first keyframe of a re-initialized segment
   std::vector<cv::KeyPoint> keypoints;  ///< distorted level-0 pixels (x, y, size, angle,
                                         ///< response, octave are stored; class_id is not)
   cv::Mat descriptors;                  ///< CV_8U, keypoints.size() x 32

@@ -45,9 +45,9 @@ struct LoopEvent {
   bool merged_segments = false;  ///< the loop joined two map segments (the newer was moved)
   TimeNs t_keyframe_ns = 0;      ///< the keyframes' times (to compare with ground truth)
   TimeNs t_candidate_ns = 0;
-  SE3 T_cand_kf;                 ///< the verified relative pose (loop edge), cand <- kf
-  SE3 T_cand_kf_before;          ///< the same relative pose from the estimates before closing
-  double ms = 0;                 ///< verification + closing + BA, wall clock
+  SE3 T_cand_kf;         ///< the verified relative pose (loop edge), cand <- kf
+  SE3 T_cand_kf_before;  ///< the same relative pose from the estimates before closing
+  double ms = 0;         ///< verification + closing + BA, wall clock
 };
 
 /// Counters of loop closing.
