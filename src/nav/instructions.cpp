@@ -147,6 +147,10 @@ void InstructionEngine::setRoute(Route route) {
     pending_.reset();
     ++dropped_;
   }
+  if (deferred_ && deferred_->event.kind != EventKind::kHazard) {
+    deferred_.reset();
+    ++dropped_;
+  }
   for (auto& st : lm_state_) st = {};
 }
 
@@ -311,8 +315,24 @@ void InstructionEngine::submit(Candidate c, TimeNs t, std::vector<GuidanceEvent>
   // The arrival is said once (arrived_ is set): a queued hazard never drops it.
   if (!pending_ || c.event.priority >= pending_->event.priority ||
       c.event.kind == EventKind::kArrived) {
+    c.yielded = (pending_ && pending_->yielded) ||
+                (t < busy_until_ && last_spoken_ && last_spoken_->kind == EventKind::kHazard);
     if (pending_) onDropped(*pending_);
+    if (deferred_ && deferred_->event.kind != EventKind::kHazard) {  // the arrival: alone
+      onDropped(*deferred_);
+      deferred_.reset();
+    }
     pending_ = std::move(c);
+  } else if (pending_->event.kind == EventKind::kHazard && c.event.priority >= kPriorityUrgent &&
+             !pending_->event.interrupt) {
+    // A turn due now goes before a warning not yet begun (which follows it), not after it.
+    if (deferred_) onDropped(*deferred_);
+    deferred_ = std::move(*pending_);
+    c.yielded = true;
+    pending_ = std::move(c);
+  } else if (pending_->event.kind == EventKind::kHazard && !deferred_) {
+    c.yielded = true;  // a route message waits behind the hazard; no later hazard goes first
+    deferred_ = std::move(c);
   } else {
     onDropped(c);
   }
@@ -367,8 +387,36 @@ void InstructionEngine::pushHazard(const std::string& text, TimeNs t_ns,
     ++dropped_;  // the arrival goes first (it is generated once)
     return;
   }
-  if (pending_) onDropped(*pending_);
+  // A route message is never lost to a hazard: it waits behind one hazard (deferred_), and
+  // once it has, later hazards wait behind it unless they interrupt ("Stop", "Veer").
+  const bool route_waits = pending_ && pending_->event.kind != EventKind::kHazard;
+  if (route_waits && pending_->yielded && !interrupt) {
+    if (deferred_) onDropped(*deferred_);  // an older hazard: superseded
+    deferred_ = std::move(c);
+    return;
+  }
+  if (route_waits) {
+    if (deferred_) onDropped(*deferred_);
+    deferred_ = std::move(*pending_);
+    deferred_->yielded = true;
+  } else if (pending_) {
+    onDropped(*pending_);  // an older hazard: superseded
+  }
   pending_ = std::move(c);  // released at the next update once the channel is free
+}
+
+void InstructionEngine::promoteDeferred(TimeNs t) {
+  if (!deferred_) return;
+  Candidate d = std::move(*deferred_);
+  deferred_.reset();
+  if (!stale(d, t)) {
+    pending_ = std::move(d);
+    return;
+  }
+  // A route message gone stale while it waited is composed again (a leg with the distance
+  // left now; a turn while it still applies).
+  onDropped(d);
+  if (d.event.kind == EventKind::kLeg && d.decision == static_cast<int>(next_)) leg_pending_ = true;
 }
 
 std::optional<GuidanceEvent> InstructionEngine::repeatLast(TimeNs t_ns) {
@@ -384,6 +432,8 @@ std::optional<GuidanceEvent> InstructionEngine::repeatLast(TimeNs t_ns) {
 void InstructionEngine::stopSpeech(TimeNs t_ns) {
   if (pending_) onDropped(*pending_);
   pending_.reset();
+  if (deferred_) onDropped(*deferred_);
+  deferred_.reset();
   busy_until_ = t_ns;
 }
 
@@ -393,6 +443,7 @@ std::vector<GuidanceEvent> InstructionEngine::update(const PlanPose& pose, TimeN
   sigma_ = position_sigma_m;
   trackSpeed(pose, t);
   // The queued message goes first once the previous one is finished.
+  if (!pending_) promoteDeferred(t);
   if (pending_ && (t >= busy_until_ || pending_->event.interrupt)) {
     Candidate c = std::move(*pending_);
     pending_.reset();
@@ -401,6 +452,7 @@ std::vector<GuidanceEvent> InstructionEngine::update(const PlanPose& pose, TimeN
     } else {
       release(std::move(c), t, &out);
     }
+    promoteDeferred(t);  // what waited behind it is next
   }
   if (arrived_) return out;
 
@@ -624,8 +676,14 @@ void InstructionEngine::guideOnRoute(const PlanPose& pose, const RouteProjection
     }
   }
 
-  // Leg start: how far to go, or the turn right away on short legs.
-  if (leg_pending_ && free) {
+  // Leg start: how far to go, or the turn right away on short legs. Also while hazards hold
+  // the channel: it then waits behind one (submit), so back-to-back hazards cannot starve it.
+  const bool hazards_hold =
+      !deferred_ && (!pending_ || pending_->event.kind == EventKind::kHazard) &&
+      (t >= busy_until_ || (last_spoken_ && last_spoken_->kind == EventKind::kHazard)) &&
+      std::none_of(cands->begin(), cands->end(),
+                   [](const Candidate& c) { return !c.event.text.empty(); });
+  if (leg_pending_ && (free || hazards_hold)) {
     const bool orient = orient_next_leg_;
     leg_pending_ = false;
     orient_next_leg_ = false;

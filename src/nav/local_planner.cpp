@@ -164,6 +164,10 @@ LocalPlan LocalPlanner::plan(const PolarHeightMap& map, double goal_bearing_deg)
         case CellState::kUnknown:
           if (!near && !p.unknown_is_free) soft.at<uint8_t>(j, i) = 255;
           break;
+        case CellState::kRaised:
+        case CellState::kLower:
+          if (p.steps_block) hard.at<uint8_t>(j, i) = 255;
+          break;
         default:
           hard.at<uint8_t>(j, i) = 255;  // obstacles, people, steps: inflate
       }

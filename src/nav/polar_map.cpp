@@ -42,6 +42,8 @@ std::string PolarMapParams::validate() const {
   if (step_max_gap_cells < 0 || drop_off_min_cells < 1 || min_step_bearings < 1)
     return "bad step cell counts";
   if (!(step_merge_m > 0)) return "step_merge_m must be > 0";
+  if (!(step_up_max_height_m > step_min_height_m) || step_up_min_cells < 1)
+    return "need step_up_max_height_m > step_min_height_m and step_up_min_cells >= 1";
   return {};
 }
 
@@ -73,6 +75,7 @@ void PolarHeightMap::build(const cv::Mat& depth_m, const PinholeCamera& camera,
   const PolarMapParams& p = params_;
   std::fill(cells_.begin(), cells_.end(), PolarCell{});
   std::fill(level_sum_.begin(), level_sum_.end(), Eigen::Vector3d::Zero());
+  obstacle_sum_.assign(cells_.size(), 0.0);
   for (auto& c : cells_) {
     c.min_obstacle_range_m = kInf;
     c.min_raised_range_m = kInf;
@@ -119,6 +122,7 @@ void PolarHeightMap::build(const cv::Mat& depth_m, const PinholeCamera& camera,
           ++c.obstacle_points;
         c.max_height_m = std::max(c.max_height_m, static_cast<float>(h));
         c.min_obstacle_range_m = std::min(c.min_obstacle_range_m, range);
+        if (!(mrow && mrow[u])) obstacle_sum_[static_cast<size_t>(b) * nr_ + r] += h;
       } else {
         ++c.ground_points;
         Eigen::Vector3d& sum = level_sum_[static_cast<size_t>(b) * nr_ + r];
@@ -166,6 +170,79 @@ void PolarHeightMap::build(const cv::Mat& depth_m, const PinholeCamera& camera,
       else
         c.state = CellState::kUnknown;
     }
+  }
+  raiseStepUps();
+}
+
+void PolarHeightMap::raiseStepUps() {
+  const PolarMapParams& p = params_;
+  // A cell of a raised floor: obstacle points low on average (the floor past a step up as
+  // high as the obstacle threshold, noisy far away), or floor-like points above the plane.
+  auto low = [&](int b, int r) {
+    const PolarCell& c = cell(b, r);
+    if (c.state == CellState::kRaised) return true;
+    if (c.state != CellState::kObstacle || c.person_points > 0) return false;
+    const size_t i = static_cast<size_t>(b) * nr_ + r;
+    const int n = c.raised_points + c.obstacle_points;
+    return level_sum_[i][1] + obstacle_sum_[i] <= p.step_up_max_height_m * n;
+  };
+  auto raise = [&](int b, int r) {
+    PolarCell& c = at(b, r);
+    if (c.state != CellState::kObstacle) return false;
+    const size_t i = static_cast<size_t>(b) * nr_ + r;
+    const int n = c.raised_points + c.obstacle_points;
+    c.state = CellState::kRaised;
+    c.raised_level_m = static_cast<float>((level_sum_[i][1] + obstacle_sum_[i]) / n);
+    c.min_raised_range_m = std::min(c.min_raised_range_m, c.min_obstacle_range_m);
+    c.raised_points = n;
+    return true;
+  };
+  // Runs of low cells along each bearing (unknown cells inside allowed: the riser's shadow),
+  // each with whether it is followed by floor at the user's level (an object on the floor).
+  std::vector<char> candidate(cells_.size(), 0);  // 1: low, not followed by floor
+  std::vector<std::pair<int, int>> raised;
+  for (int b = 0; b < nb_; ++b) {
+    int r = 0;
+    while (r < nr_) {
+      if (!low(b, r)) {
+        ++r;
+        continue;
+      }
+      int end = r, lows = 0;
+      for (int k = r; k < nr_; ++k) {
+        if (low(b, k)) {
+          ++lows;
+          end = k + 1;
+        } else if (cell(b, k).state != CellState::kUnknown || k - end >= p.step_max_gap_cells) {
+          break;
+        }
+      }
+      bool floor_after = false;
+      for (int k = end; k < std::min(nr_, end + p.step_max_gap_cells + 1) && !floor_after; ++k)
+        floor_after = cell(b, k).state == CellState::kFree;
+      for (int k = r; k < end && !floor_after; ++k) {
+        if (!low(b, k)) continue;
+        candidate[static_cast<size_t>(b) * nr_ + k] = 1;
+        if (lows >= p.step_up_min_cells) raised.emplace_back(b, k);
+      }
+      r = end;
+    }
+  }
+  // Raise the long runs, then their low neighbours across bearings (the run cut short by
+  // the edge of the view), spreading while there are any.
+  for (size_t q = 0; q < raised.size(); ++q) {
+    const auto [b, r] = raised[q];
+    if (!raise(b, r) && cell(b, r).state != CellState::kRaised) continue;
+    for (int db : {-1, 1})
+      for (int dr = -1; dr <= 1; ++dr) {
+        const int bb = b + db, rr = r + dr;
+        if (bb < 0 || bb >= nb_ || rr < 0 || rr >= nr_) continue;
+        char& cand = candidate[static_cast<size_t>(bb) * nr_ + rr];
+        if (cand == 1 && cell(bb, rr).state == CellState::kObstacle) {
+          cand = 2;
+          raised.emplace_back(bb, rr);
+        }
+      }
   }
 }
 

@@ -35,6 +35,7 @@ nav::ObstacleParams pipelineParams(const TrialObstacleParams& p) {
   o.planner.scan_first = p.plan_scan_first;
   o.planner.unknown_is_free = p.plan_unknown_free;
   o.planner.scan_max_deg = p.plan_scan_max_deg;
+  o.planner.steps_block = p.plan_steps_block;
   return o;
 }
 
@@ -108,12 +109,16 @@ void ObstacleCues::frame(TimeNs t, const cv::Mat& depth_m, const PinholeCamera& 
   const double since = nsToSeconds(t - said_t_);
   nav::LocalCue cue = nav::LocalCue::kStraight;
   if (f.floor.valid) {
-    // Something right ahead of the body (any obstacle, person or step edge)?
+    // Something right ahead of the body (an obstacle or person; a step edge only when steps
+    // block the planner: otherwise it is crossed with care)?
     bool blocked_near = false;
-    for (const auto& h : f.hazards)
+    for (const auto& h : f.hazards) {
+      const bool step = h.kind == nav::HazardKind::kStepDown || h.kind == nav::HazardKind::kStepUp;
+      if (step && !p_.plan_steps_block) continue;
       for (const auto& q : h.points)
         if (q.y() > 0 && q.y() < p_.stop_ahead_m && std::abs(q.x()) < p_.stop_half_width_m)
           blocked_near = true;
+    }
     if (!f.plan.found) {
       cue = blocked_near ? nav::LocalCue::kStop : nav::LocalCue::kStraight;
     } else if (std::abs(f.plan.heading_deg) >= p_.veer_min_deg) {
@@ -123,13 +128,23 @@ void ObstacleCues::frame(TimeNs t, const cv::Mat& depth_m, const PinholeCamera& 
   if (debug_)
     std::fprintf(stderr,
                  "obst t %.1f floor %d found %d heading %.0f goal %.0f subgoal %s frontiers %zu "
-                 "hazards %zu cue %s moving %d\n",
+                 "hazards %zu cue %s moving %d at %.2f %.2f\n",
                  nsToSeconds(t), f.floor.valid, f.plan.found, f.plan.heading_deg, goal_bearing_deg,
                  f.plan.subgoal ? (std::to_string(f.plan.subgoal->x()).substr(0, 5) + "," +
                                    std::to_string(f.plan.subgoal->y()).substr(0, 5))
                                       .c_str()
                                 : "-",
-                 f.plan.frontiers.size(), f.hazards.size(), nav::localCueName(cue), moving);
+                 f.plan.frontiers.size(), f.hazards.size(), nav::localCueName(cue), moving,
+                 p_now.x(), p_now.y());
+  if (debug_)
+    for (const auto& h : f.hazards) {
+      Eigen::Vector2d nearest(0, 1e9);
+      for (const auto& q : h.points)
+        if (q.norm() < nearest.norm()) nearest = q;
+      std::fprintf(stderr, "  hazard %s %.2f m %.0f deg, nearest point x %.2f y %.2f, %zu points\n",
+                   nav::hazardKindName(h.kind), h.distance_m, h.bearing_deg, nearest.x(),
+                   nearest.y(), h.points.size());
+    }
   run_ = cue == run_cue_ ? run_ + 1 : 1;
   run_cue_ = cue;
   Msg m;

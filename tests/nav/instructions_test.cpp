@@ -247,6 +247,72 @@ TEST(InstructionEngine, HazardJumpsQueueAndStaleTurnIsDropped) {
   EXPECT_EQ(engine.droppedCount(), dropped + 1);
 }
 
+// Issue 9: perception pushes a new hazard as soon as the last one is spoken while the user
+// stands at the start; the first route instruction must still be said (it used to be
+// starved or knocked out of the single waiting slot, and the user never set off).
+TEST(InstructionEngine, BackToBackHazardsAtTheStartDoNotStarveTheFirstLeg) {
+  for (bool preview : {true, false}) {
+    InstructionParams p;
+    p.preview = preview;
+    InstructionEngine engine(lRoute(), p);
+    const PlanPose pose;  // standing at the start
+    bool outstanding = false;
+    int hazards = 0;
+    double leg_t = -1;
+    for (int i = 0; i <= 200 && leg_t < 0; ++i) {
+      const TimeNs t = secondsToNs(0.1 * i);
+      if (!outstanding) {  // from the first frame, as in a trial
+        engine.pushHazard(
+            i % 2 ? "Obstacle ahead, 2 metres." : "Person ahead, slightly left, 3 metres.", t, 0.0,
+            2.0, HapticCode::kNone);
+        outstanding = true;
+      }
+      for (const auto& e : engine.update(pose, t)) {
+        if (e.kind == EventKind::kHazard) outstanding = false, ++hazards;
+        if (e.kind == EventKind::kLeg) {
+          EXPECT_EQ(e.text, "Go straight 20 metres.");
+          leg_t = 0.1 * i;
+        }
+      }
+    }
+    ASSERT_GE(leg_t, 0) << "first leg never said (preview " << preview << ")";
+    EXPECT_LE(hazards, preview ? 2 : 1) << "the leg waits behind at most one hazard";
+  }
+}
+
+// Walking the route with a hazard pushed 0.5 s after the last one was released (a cluttered
+// corridor): the turn and the arrival are still said, each in time.
+TEST(InstructionEngine, BackToBackHazardsDoNotStarveTheTurnOrTheArrival) {
+  InstructionParams p;
+  p.preview = false;
+  InstructionEngine engine(lRoute(), p);
+  const Route& r = engine.route();
+  bool outstanding = false;
+  double turn_s = -1, arrived_s = -1, released_t = -1;
+  for (int i = 0; i <= 600 && arrived_s < 0; ++i) {
+    const double t = 0.1 * i, s = std::min(1.0 * t, r.length());
+    PlanPose pose;
+    pose.p = r.pointAt(s);
+    const Eigen::Vector2d d = r.pointAt(std::min(s + 0.05, r.length())) - pose.p;
+    pose.yaw = d.norm() > 1e-9 ? std::atan2(d.y(), d.x()) : 0.0;
+    if (!outstanding && i > 0 && t >= released_t + 0.5) {
+      engine.pushHazard("Obstacle ahead, 2 metres.", secondsToNs(t), 0.0, 2.0, HapticCode::kNone);
+      outstanding = true;
+    }
+    for (const auto& e : engine.update(pose, secondsToNs(t))) {
+      if (e.kind == EventKind::kHazard) outstanding = false, released_t = t;
+      if (e.kind == EventKind::kTurnNow) turn_s = s;
+      if (e.kind == EventKind::kArrived) arrived_s = s;
+    }
+  }
+  ASSERT_GE(turn_s, 0) << "the turn was never said";
+  // At the latest when the warning being spoken as it fell due ends (a turn does not cut
+  // a warning off): within the engine's pass distance (1 m) of the corner at 20 m.
+  EXPECT_LE(turn_s, 20.0 + p.pass_m + 1e-6);
+  ASSERT_GE(arrived_s, 0) << "the arrival was never said";
+  EXPECT_GE(arrived_s, 33.0);
+}
+
 TEST(InstructionEngine, FastWalkerGetsTurnNowNotLateAnnouncement) {
   InstructionParams p;
   p.preview = false;

@@ -114,6 +114,28 @@ TEST(PolarMap, StepDownFoundAtTwoMetres) {
   }
 }
 
+// A step up as high as the obstacle threshold (or higher, up to 25 cm): its upper floor is
+// a raised floor, found at 2 m, not an obstacle across the corridor (issue 9: the step up of
+// the obstacle course was warned late or not at all).
+TEST(PolarMap, StepUpAsHighAsTheObstacleThresholdIsAStep) {
+  for (double step : {0.12, 0.15, 0.20}) {
+    test::Scene s;
+    s.pitch_down_deg = 25;
+    s.noise_per_m2 = 0.002;
+    s.zones.push_back({2.0, step});
+    const auto hz = build(s).hazards;
+    const auto up = ofKind(hz, HazardKind::kStepUp);
+    ASSERT_EQ(up.size(), 1u) << "step " << step;
+    EXPECT_NEAR(up[0].distance_m, 2.0, 0.15) << "step " << step;
+    EXPECT_NEAR(up[0].bearing_deg, 0.0, 3.0);
+    EXPECT_NEAR(up[0].height_m, step, 0.04) << "step " << step;
+    for (const auto& o : ofKind(hz, HazardKind::kObstacle))
+      ADD_FAILURE() << "step " << step << ": obstacle at " << o.distance_m << " m, "
+                    << o.bearing_deg << " deg, " << o.height_m << " m high, " << o.width_deg
+                    << " deg";
+  }
+}
+
 TEST(PolarMap, DropOffWhereTheFloorDisappears) {
   test::Scene s;
   s.zones.push_back({2.5, -6.0});  // a stairwell: nothing comes back past 2.5 m

@@ -161,6 +161,7 @@ class InstructionEngine {
     int decision = -1;
     int landmark = -1;
     TimeNs created = 0;
+    bool yielded = false;  ///< a route message that has waited behind a hazard already
   };
   struct LandmarkState {
     std::optional<TimeNs> last_said;
@@ -172,6 +173,8 @@ class InstructionEngine {
   void release(Candidate c, TimeNs t, std::vector<GuidanceEvent>* out);
   bool stale(const Candidate& c, TimeNs t) const;
   void onDropped(const Candidate& c);
+  /// deferred_ -> pending_ (pending_ is empty).
+  void promoteDeferred(TimeNs t);
   Candidate make(EventKind kind, std::string text, HapticCode haptic, int priority, TimeNs t) const;
   std::string dist(double m) const;
   std::string landmarkPhrase(const RouteLandmark& lm, double bearing) const;
@@ -204,6 +207,9 @@ class InstructionEngine {
   std::optional<double> last_stop_dist_;  ///< where the user would stop, to the destination, m
   TimeNs busy_until_ = 0;
   std::optional<Candidate> pending_;
+  /// Next after pending_: a route message a hazard went ahead of, or a hazard waiting behind
+  /// a route message that has yielded once (pushHazard, submit).
+  std::optional<Candidate> deferred_;
   std::optional<GuidanceEvent> last_spoken_;
   int dropped_ = 0;
 };

@@ -39,12 +39,15 @@ struct LocalPlan {
 
 /// Planner settings.
 struct LocalPlannerParams {
-  double grid_resolution_m = 0.1;    ///< Cartesian occupancy grid used by the collision check, m
-  double grid_extent_m = 8.0;        ///< grid covers x in [-extent, extent], y in [-1, extent], m
-  double user_radius_m = 0.35;       ///< obstacles inflated by this, m
-  double blind_range_m = 1.0;        ///< unknown cells nearer than this count as free (under the
-                                     ///< camera's view), m
-  bool unknown_is_free = false;      ///< treat all unknown cells as free (optimistic)
+  double grid_resolution_m = 0.1;  ///< Cartesian occupancy grid used by the collision check, m
+  double grid_extent_m = 8.0;      ///< grid covers x in [-extent, extent], y in [-1, extent], m
+  double user_radius_m = 0.35;     ///< obstacles inflated by this, m
+  double blind_range_m = 1.0;      ///< unknown cells nearer than this count as free (under the
+                                   ///< camera's view), m
+  bool unknown_is_free = false;    ///< treat all unknown cells as free (optimistic)
+  /// Raised / lower floor (past a step) blocks like an obstacle; false: traversable (a step
+  /// on the route is crossed with care after its warning, not walked round).
+  bool steps_block = true;
   int min_frontier_cells = 3;        ///< smaller clusters are ignored
   double min_subgoal_range_m = 1.0;  ///< frontiers nearer than this are not subgoals, m
   double rrt_range_m = 0.4;          ///< RRT step, m

@@ -63,6 +63,14 @@ struct PolarMapParams {
   int drop_off_min_cells = 3;           ///< visible-but-empty floor cells that make a drop-off
   int min_step_bearings = 3;            ///< adjacent bearings for a step or drop-off hazard
   double step_merge_m = 0.6;            ///< step edges on adjacent bearings merge within this, m
+  /// A step up as high as the obstacle threshold (15 cm) puts half its upper floor's points
+  /// above it. Along a bearing, a run of at least step_up_min_cells cells whose points above
+  /// step_min_height_m are on average no higher than step_up_max_height_m, not followed by
+  /// floor at the user's level (then it is a box on the floor), is a raised floor (kRaised):
+  /// a step up, not an obstacle. Obstacle cells of the same kind next to such a run (the edge
+  /// of the view cuts the run short there) join it.
+  double step_up_max_height_m = 0.25;
+  int step_up_min_cells = 3;
   /// Empty when valid; otherwise what is wrong.
   std::string validate() const;
 };
@@ -99,6 +107,9 @@ class PolarHeightMap {
   bool valid_ = false;
   std::vector<PolarCell> cells_;
   std::vector<Eigen::Vector3d> level_sum_;  // sums of ground, raised, lower heights
+  std::vector<double> obstacle_sum_;        // sums of the obstacle points' heights
+  /// Low obstacle cells that are a raised floor (see step_up_max_height_m) -> kRaised.
+  void raiseStepUps();
   PolarCell& at(int b, int r) { return cells_[static_cast<size_t>(b) * nr_ + r]; }
 };
 

@@ -40,7 +40,11 @@ struct TrialObstacleParams {
   /// the floor outside the view are not in the way; drop-offs are hazards, not unknown)
   bool plan_unknown_free = true;
   double plan_scan_max_deg = 30.0;  ///< planner.scan_max_deg: headings inside the view only
-  double stop_ahead_m = 1.3;        ///< "Stop": no way found and an obstacle this close ahead, m
+  /// planner.steps_block: false = a step on the way is crossed (warned: the walker steps
+  /// carefully), not a wall to steer round or stop at
+  bool plan_steps_block = false;
+  double stop_ahead_m =
+      1.3;  ///< "Stop": no way found and an obstacle or person this close ahead, m
   double stop_half_width_m = 0.45;  ///< ... within this of the body's forward line, m
   double veer_min_deg = 15.0;       ///< planned heading beyond this: "Veer left/right", deg
   double veer_repeat_s = 2.0;       ///< the same veer cue again after this, s
