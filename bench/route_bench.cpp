@@ -77,12 +77,13 @@ wp::Route makeCameraRoute(int n) {
 }
 
 void run(benchmark::State& state, bool improved, bool wide, bool camera = false,
-         bool parallax = true) {
+         bool parallax = true, bool sampled_votes = true) {
   const int n = static_cast<int>(state.range(0));
   const wp::Route route = camera ? makeCameraRoute(n) : makeRoute(n, wide);
   wp::RouteLocalizerParams params =
       improved ? wp::RouteLocalizerParams{} : wp::RouteLocalizerParams::plainSeqSlam();
   params.parallax_heading = parallax;
+  params.parallax.sampled_votes = sampled_votes;
   wp::RouteLocalizer loc(route, params);
   std::vector<cv::Mat> queries;
   if (camera) {
@@ -128,6 +129,11 @@ void BM_ImprovedRotationOnly_640x480_hfov120(benchmark::State& s) {
   run(s, true, true, true, false);
 }
 
+// The parallax scan with each candidate view resampled and differentiated (no sampled votes).
+void BM_ImprovedExactParallax_640x480_hfov120(benchmark::State& s) {
+  run(s, true, true, true, true, false);
+}
+
 }  // namespace
 
 #define ROUTE_SIZES Arg(250)->Arg(500)->Arg(1000)->Arg(2000)->Unit(benchmark::kMillisecond)
@@ -137,6 +143,7 @@ BENCHMARK(BM_Improved_320x240_scan)->ROUTE_SIZES;
 BENCHMARK(BM_PlainSeqSlam_320x240)->ROUTE_SIZES;
 BENCHMARK(BM_Improved_640x480_hfov120)->ROUTE_SIZES;
 BENCHMARK(BM_ImprovedRotationOnly_640x480_hfov120)->ROUTE_SIZES;
+BENCHMARK(BM_ImprovedExactParallax_640x480_hfov120)->ROUTE_SIZES;
 BENCHMARK(BM_DescribeOnly_640x480_hfov120)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_PlainSeqSlam_640x480_hfov120)->ROUTE_SIZES;
 

@@ -48,6 +48,11 @@ struct RouteCliOptions {
   double norm_window_m = -1.0;
   double parallax_yaw = -1.0, parallax_yaw_step = -1.0;
   int parallax_refine = -1;
+  int parallax_sampled = -1;
+  int speed_frames = -1;
+  int heading_neighbours = -1;
+  int parallax_seeds = -1;
+  double startup_scale = -1.0, speed_min_prob = -1.0;
   std::vector<double> parallax_lateral, parallax_forward;
   bool no_depth = false;
   std::string methods;  // eval: comma-separated list instead of the default pair
@@ -93,6 +98,12 @@ wp::RouteLocalizerParams methodParams(const std::string& name, const RouteCliOpt
   if (o.parallax_yaw >= 0) p.parallax.yaw_half_range_deg = o.parallax_yaw;
   if (o.parallax_yaw_step > 0) p.parallax.yaw_step_deg = o.parallax_yaw_step;
   if (o.parallax_refine >= 0) p.parallax.refine = o.parallax_refine;
+  if (o.speed_frames >= 0) p.speed_frames = o.speed_frames;
+  if (o.heading_neighbours >= 0) p.heading_neighbours = o.heading_neighbours;
+  if (o.parallax_seeds >= 0) p.parallax_seeds = o.parallax_seeds;
+  if (o.speed_min_prob >= 0) p.speed_min_prob = o.speed_min_prob;
+  if (o.startup_scale >= 0) p.startup_penalty_scale = o.startup_scale;
+  if (o.parallax_sampled >= 0) p.parallax.sampled_votes = o.parallax_sampled != 0;
   if (!o.parallax_lateral.empty()) p.parallax.lateral_m = o.parallax_lateral;
   if (!o.parallax_forward.empty()) p.parallax.forward_m = o.parallax_forward;
   check(p.validate());
@@ -148,6 +159,7 @@ void runFollow(const RouteCliOptions& o) {
                           {"place", f.place},
                           {"source_index", route.places[f.place].source_index},
                           {"probability", f.probability},
+                          {"heading_place", f.heading_place},
                           {"ratio", f.ratio},
                           {"ms", f.process_ms}};
       j["heading_deg"] = f.heading_valid ? nlohmann::json(f.heading_deg) : nlohmann::json();
@@ -228,6 +240,9 @@ void runEval(const RouteCliOptions& o) {
         j["median_heading_err_deg"] = s.median_heading_err;
         j["heading_in_scan_range"] = s.heading_in_range;
         j["heading_within_5deg_in_range"] = s.heading_within_5_in_range;
+        j["heading_failures"] = {{"beyond_scan", s.heading_fail_beyond},
+                                 {"other_place", s.heading_fail_place},
+                                 {"at_true_place", s.heading_fail_at_true}};
       }
       std::printf("%s\n", j.dump().c_str());
     }
@@ -248,6 +263,12 @@ void runEval(const RouteCliOptions& o) {
   }
   if (scores[0].heading_in_range >= 0) {
     std::printf("(in range: frames whose true heading lies inside the scan; their share in ())\n");
+    for (const auto& s : scores) {
+      std::printf(
+          "%-16s heading > 5 deg off: %d beyond the scan, %d at another place, %d at the "
+          "true place\n",
+          s.method.c_str(), s.heading_fail_beyond, s.heading_fail_place, s.heading_fail_at_true);
+    }
   }
 }
 
@@ -300,6 +321,19 @@ void addCommand_route(CLI::App& app) {
     c->add_option("--parallax-yaw-step", opts->parallax_yaw_step, "parallax scan: yaw step");
     c->add_option("--parallax-refine", opts->parallax_refine,
                   "parallax scan: refinement rounds around the grid's best");
+    c->add_option("--heading-neighbours", opts->heading_neighbours,
+                  "heading to the most alike view of the matched place +- N");
+    c->add_option("--parallax-seeds", opts->parallax_seeds,
+                  "parallax scan around this many minima of the rotation-only scan");
+    c->add_option("--speed-frames", opts->speed_frames,
+                  "online speed ratio from the last N confident fixes (0: 1 place per frame)");
+    c->add_option("--speed-min-prob", opts->speed_min_prob,
+                  "fixes used for the speed estimate: probability at least this");
+    c->add_option("--startup-penalty", opts->startup_scale,
+                  "DP step penalty scale while the sequence window fills");
+    c->add_option("--parallax-sampled", opts->parallax_sampled,
+                  "parallax scan: 1 samples the query's HOG votes (default), 0 resamples and "
+                  "differentiates each candidate view");
     c->add_option("--parallax-lateral", opts->parallax_lateral,
                   "parallax scan: lateral offsets tried, m (list)")
         ->delimiter(',');

@@ -137,8 +137,76 @@ ViewWarp makeViewWarp(const RouteGeometry& g, const PinholeCamera& query, int wi
   return w;
 }
 
+namespace {
+
+// Taps of area averaging from n source samples to m <= n: output d averages the source over
+// [d * n / m, (d + 1) * n / m) (cv::INTER_AREA's weights).
+struct AreaTaps {
+  std::vector<int> first, count;  // per output: first source index, number of taps
+  std::vector<float> weight;      // all taps in order
+};
+AreaTaps areaTaps(int n, int m) {
+  AreaTaps t;
+  const double scale = static_cast<double>(n) / m;
+  for (int d = 0; d < m; ++d) {
+    const double a = d * scale, b = std::min((d + 1) * scale, static_cast<double>(n));
+    const int i0 = static_cast<int>(std::floor(a));
+    const int i1 = std::min(n, static_cast<int>(std::ceil(b - 1e-9)));
+    t.first.push_back(i0);
+    int c = 0;
+    for (int i = i0; i < i1; ++i, ++c) {
+      t.weight.push_back(static_cast<float>(
+          (std::min(b, i + 1.0) - std::max(a, static_cast<double>(i))) / (b - a)));
+    }
+    t.count.push_back(c);
+  }
+  return t;
+}
+
+// Area averaging of an 8-bit grey image to a smaller size (the result of cv::resize with
+// INTER_AREA up to rounding): separable taps, several times faster than OpenCV's generic path
+// for non-integer factors (2 ms for 640x480 -> 371x278 there).
+cv::Mat areaDownscale(const cv::Mat& src, cv::Size size) {
+  WF_ASSERT(src.type() == CV_8UC1, "area downscale of an 8-bit grey image");
+  if (size.width > src.cols || size.height > src.rows) {
+    cv::Mat out;
+    cv::resize(src, out, size, 0, 0, cv::INTER_AREA);
+    return out;
+  }
+  const AreaTaps tx = areaTaps(src.cols, size.width), ty = areaTaps(src.rows, size.height);
+  // Rows first (whole rows at a time, vectorized), then columns of the fewer rows.
+  cv::Mat vert(size.height, src.cols, CV_32F);
+  const float* w = ty.weight.data();
+  for (int d = 0; d < size.height; ++d) {
+    float* acc = vert.ptr<float>(d);
+    std::fill(acc, acc + src.cols, 0.0f);
+    for (int k = 0; k < ty.count[d]; ++k) {
+      const uint8_t* in = src.ptr<uint8_t>(ty.first[d] + k);
+      const float wk = w[k];
+      for (int x = 0; x < src.cols; ++x) acc[x] += wk * static_cast<float>(in[x]);
+    }
+    w += ty.count[d];
+  }
+  cv::Mat out(size, CV_8UC1);
+  for (int y = 0; y < size.height; ++y) {
+    const float* in = vert.ptr<float>(y);
+    uint8_t* o = out.ptr<uint8_t>(y);
+    const float* wx = tx.weight.data();
+    for (int d = 0; d < size.width; ++d) {
+      float acc = 0.0f;
+      const float* p = in + tx.first[d];
+      for (int k = 0; k < tx.count[d]; ++k) acc += wx[k] * p[k];
+      wx += tx.count[d];
+      o[d] = cv::saturate_cast<uint8_t>(acc);
+    }
+  }
+  return out;
+}
+
+}  // namespace
+
 QueryLevels::QueryLevels(const cv::Mat& image, const ViewWarp& warp)
-    : grey_(toGrey(image)), pre_scale_(warp.pre_scale), levels_(5) {
+    : grey_(toGrey(image)), pre_scale_(warp.pre_scale), levels_(5), votes_(5) {
   WF_ASSERT(image.cols == warp.query_width && image.rows == warp.query_height,
             "view warp was made for another image size");
 }
@@ -152,13 +220,23 @@ const cv::Mat& QueryLevels::at(int l) {
       levels_[l] = grey_;
     } else {
       const cv::Mat& src = l == 0 ? grey_ : at(l - 1);
-      cv::resize(src, levels_[l],
-                 cv::Size(std::max(1, static_cast<int>(std::lround(grey_.cols * p))),
-                          std::max(1, static_cast<int>(std::lround(grey_.rows * p)))),
-                 0, 0, cv::INTER_AREA);
+      const cv::Size size(std::max(1, static_cast<int>(std::lround(grey_.cols * p))),
+                          std::max(1, static_cast<int>(std::lround(grey_.rows * p))));
+      if (src.type() == CV_8UC1) {
+        levels_[l] = areaDownscale(src, size);
+      } else {
+        cv::resize(src, levels_[l], size, 0, 0, cv::INTER_AREA);
+      }
     }
   }
   return levels_[l];
+}
+
+const vision::HogGradients& QueryLevels::votes(int l, const vision::HogParams& hog) {
+  WF_ASSERT(l >= 0 && l < static_cast<int>(votes_.size()), "query level out of range");
+  if (votes_[l].width == 0) votes_[l] = vision::computeHogGradients(at(l), hog);
+  WF_ASSERT(votes_[l].bins == hog.bins, "query votes were taken with other bins");
+  return votes_[l];
 }
 
 namespace {
@@ -247,6 +325,9 @@ ParallaxHeading parallaxHeading(QueryLevels& levels, const RouteGeometry& g, con
   const float limit_y = static_cast<float>(w.query_height - 0.5);
   const size_t d = static_cast<size_t>(g.hog_dim);
   cv::Mat mx(oh, ow, CV_32F), my(oh, ow, CV_32F), view;
+  const int cs = g.hog.cell_size, nb = g.hog.bins;
+  const int cell_rows = g.desc_height / cs, cell_cols = g.desc_width / cs;
+  std::vector<float> hist;  // sampled votes: a candidate's cell histograms
   ParallaxHeading best;
   // Cost of one candidate; infinity when the moved view leaves the query.
   auto cost = [&](double yaw, double lat, double fwd) {
@@ -260,23 +341,49 @@ ParallaxHeading parallaxHeading(QueryLevels& levels, const RouteGeometry& g, con
       const float* izr = iz.ptr<float>(v);
       float* mxr = mx.ptr<float>(v);
       float* myr = my.ptr<float>(v);
+      const float fry = fy * ry[v];
+      int bad = 0;  // accumulated without branches so that the loop vectorizes
       for (int u = 0; u < ow; ++u) {
         // The pixel's point (divided by its depth) seen from the moved, turned camera.
         const float X = rx[u] - fl * izr[u], Z = 1.0f - ff * izr[u];
         const float qx = ca * X + sa * Z, qz = -sa * X + ca * Z;
-        if (qz <= 1e-6f) return std::numeric_limits<float>::infinity();
-        const float iq = 1.0f / qz;
-        const float xq = fx * qx * iq + cx, yq = fy * ry[v] * iq + cy;
-        if (xq < -0.5f || xq > limit_x || yq < -0.5f || yq > limit_y) {
-          return std::numeric_limits<float>::infinity();
-        }
+        const float iq = 1.0f / std::max(qz, 1e-6f);
+        const float xq = fx * qx * iq + cx, yq = fry * iq + cy;
+        bad |= static_cast<int>(qz <= 1e-6f) | static_cast<int>(xq < -0.5f) |
+               static_cast<int>(xq > limit_x) | static_cast<int>(yq < -0.5f) |
+               static_cast<int>(yq > limit_y);
         mxr[u] = (xq + 0.5f) * p - 0.5f;
         myr[u] = (yq + 0.5f) * p - 0.5f;
       }
+      if (bad) return std::numeric_limits<float>::infinity();
     }
-    cv::remap(levels.at(level), view, mx, my, cv::INTER_LINEAR, cv::BORDER_REPLICATE);
     ++best.candidates;
-    const std::vector<float> h = hogOfView(view, g);
+    std::vector<float> h;
+    if (params.sampled_votes) {
+      // The level's votes at each view pixel's nearest level pixel, into the view's cells
+      // (the view's padding columns are not part of any cell).
+      const vision::HogGradients& lv = levels.votes(level, g.hog);
+      const int lw = lv.width, lh = lv.height;
+      hist.assign(static_cast<size_t>(cell_rows) * cell_cols * nb, 0.0f);
+      for (int v = 0; v < cell_rows * cs; ++v) {
+        const float* mxr = mx.ptr<float>(v) + 1;
+        const float* myr = my.ptr<float>(v) + 1;
+        float* cells = &hist[static_cast<size_t>(v / cs) * cell_cols * nb];
+        for (int c = 0; c < cell_cols; ++c, cells += nb) {
+          for (int u = c * cs; u < (c + 1) * cs; ++u) {
+            const int xi = std::min(static_cast<int>(mxr[u] + 0.5f), lw - 1);
+            const int yi = std::min(static_cast<int>(myr[u] + 0.5f), lh - 1);
+            const size_t src = static_cast<size_t>(yi) * lw + xi;
+            cells[lv.b0[src]] += lv.w0[src];
+            cells[lv.b1[src]] += lv.w1[src];
+          }
+        }
+      }
+      h = vision::normalizeHogCells(std::move(hist), cell_rows, cell_cols, g.hog).values;
+    } else {
+      cv::remap(levels.at(level), view, mx, my, cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+      h = hogOfView(view, g);
+    }
     return vision::meanAbsDiff(h.data(), place_hog, d);
   };
   auto consider = [&](double yaw, double lat, double fwd) {

@@ -98,9 +98,20 @@ RouteScore scoreRoute(const std::string& method, const Route& route, const io::I
       head_err.push_back(err);
       head_ok += err <= 5.0;
       ++head_n;
-      if (std::abs(th) <= f.heading_range_deg + 1e-9) {
+      const bool in_range = std::abs(th) <= f.heading_range_deg + 1e-9;
+      if (in_range) {
         ++in_n;
         in_ok += err <= 5.0;
+      }
+      if (err > 5.0) {
+        const int hp = f.heading_place >= 0 ? f.heading_place : f.place;
+        if (!in_range) {
+          ++s.heading_fail_beyond;
+        } else if (hp != t) {
+          ++s.heading_fail_place;
+        } else {
+          ++s.heading_fail_at_true;
+        }
       }
     }
   }

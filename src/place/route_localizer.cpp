@@ -37,8 +37,14 @@ std::string RouteLocalizerParams::validate() const {
   if (!(scan_step_deg > 0.0)) return "scan step must be > 0 degrees";
   if (match_offset_stride < 1) return "match_offset_stride must be >= 1";
   if (exclude < 0 || prob_radius < 0) return "exclude and prob_radius must be >= 0";
+  if (heading_neighbours < 0) return "heading_neighbours must be >= 0";
+  if (parallax_seeds < 1) return "parallax_seeds must be >= 1";
   if (start_spread < 1) return "start_spread must be >= 1";
   if (!(norm_window_m >= 0.0) || !std::isfinite(norm_window_m)) return "norm_window_m must be >= 0";
+  if (speed_frames < 0) return "speed_frames must be >= 0";
+  if (!(speed_min >= 0.0 && speed_max >= speed_min && speed_max <= 50.0))
+    return "speed clamp must satisfy 0 <= speed_min <= speed_max <= 50";
+  if (!(startup_penalty_scale >= 0.0)) return "startup_penalty_scale must be >= 0";
   return parallax.validate();
 }
 
@@ -158,7 +164,7 @@ void RouteLocalizer::heading(std::vector<std::vector<float>>& q, QueryLevels* le
                              RouteFix& fix) const {
   if (levels) {
     // Fill the neighbours of the coarse best so that the parabola has its three points.
-    const float* r = placeDesc(fix.place);
+    const float* r = placeDesc(fix.heading_place);
     const size_t d = static_cast<size_t>(dim());
     int kbest = -1;
     float best = std::numeric_limits<float>::infinity();
@@ -182,7 +188,7 @@ void RouteLocalizer::heading(std::vector<std::vector<float>>& q, QueryLevels* le
       }
     }
   }
-  fix.heading_deg = headingTo(q, fix.place, &fix.heading_valid);
+  fix.heading_deg = headingTo(q, fix.heading_place, &fix.heading_valid);
   fix.rotation_heading_deg = fix.heading_deg;
   fix.heading_range_deg = headingRange(q);
   if (levels) {
@@ -195,15 +201,72 @@ void RouteLocalizer::heading(std::vector<std::vector<float>>& q, QueryLevels* le
     }
   }
   if (fix.heading_valid && levels && params_.parallax_heading && route_.hasDepth()) {
-    const ParallaxHeading ph =
-        parallaxHeading(*levels, route_.geom, warp_, route_.hogOf(fix.place),
-                        route_.invDepthOf(fix.place), fix.heading_deg, params_.parallax);
-    if (ph.valid) {
-      fix.heading_deg = ph.yaw_deg;
+    // Seeds: the rotation-only heading, then other local minima of the scan (the scan is
+    // pulled off by parallax or by people, and its best minimum can be the wrong one).
+    std::vector<double> seeds = {fix.heading_deg};
+    if (params_.parallax_seeds > 1) {
+      const float* r = placeDesc(fix.heading_place);
+      const size_t d = static_cast<size_t>(dim());
+      std::vector<std::pair<float, int>> minima;
+      const int m = static_cast<int>(q.size());
+      std::vector<float> c(m, std::numeric_limits<float>::infinity());
+      for (int k = 0; k < m; ++k) {
+        if (!q[k].empty()) c[k] = vision::meanAbsDiff(q[k].data(), r, d);
+      }
+      for (int k = 0; k < m; ++k) {
+        if (!std::isfinite(c[k])) continue;
+        int a = k - 1, b = k + 1;  // nearest evaluated neighbours
+        while (a >= 0 && !std::isfinite(c[a])) --a;
+        while (b < m && !std::isfinite(c[b])) ++b;
+        if ((a < 0 || c[a] >= c[k]) && (b >= m || c[b] >= c[k])) minima.emplace_back(c[k], k);
+      }
+      std::sort(minima.begin(), minima.end());
+      for (const auto& [cost, k] : minima) {
+        if (static_cast<int>(seeds.size()) >= params_.parallax_seeds) break;
+        bool apart = true;
+        for (double s : seeds) {
+          apart = apart && std::abs(offsets_deg_[k] - s) > params_.parallax.yaw_half_range_deg;
+        }
+        if (apart) seeds.push_back(offsets_deg_[k]);
+      }
+    }
+    ParallaxHeading best;
+    for (double s : seeds) {
+      const ParallaxHeading ph =
+          parallaxHeading(*levels, route_.geom, warp_, route_.hogOf(fix.heading_place),
+                          route_.invDepthOf(fix.heading_place), s, params_.parallax);
+      if (ph.valid && (!best.valid || ph.cost < best.cost)) best = ph;
+    }
+    if (best.valid) {
+      fix.heading_deg = best.yaw_deg;
       fix.parallax = true;
-      fix.lateral_m = ph.lateral_m;
+      fix.lateral_m = best.lateral_m;
     }
   }
+}
+
+void RouteLocalizer::updateSpeedModel() {
+  const DpParams& dp = params_.seq.dp;
+  float speed = dp.speed;
+  if (params_.speed_frames > 0 && static_cast<int>(track_.size()) > params_.speed_frames) {
+    // Advance per frame between the oldest and newest confident fixes of the last frames.
+    const int last = static_cast<int>(track_.size()) - 1;
+    int a = -1, b = -1;
+    for (int k = last - params_.speed_frames; k <= last; ++k) {
+      if (track_[k].second < params_.speed_min_prob) continue;
+      if (a < 0) a = k;
+      b = k;
+    }
+    if (a >= 0 && b - a >= params_.speed_frames / 2) {
+      const double v = static_cast<double>(track_[b].first - track_[a].first) / (b - a);
+      speed = static_cast<float>(std::clamp(v, params_.speed_min, params_.speed_max));
+    }
+  }
+  float penalty = dp.step_penalty;
+  if (matcher_.frames() + 1 < params_.seq.ds) {
+    penalty = static_cast<float>(penalty * params_.startup_penalty_scale);
+  }
+  matcher_.setSpeedModel(speed, penalty);
 }
 
 RouteFix RouteLocalizer::headingAt(const cv::Mat& image, int place) {
@@ -214,6 +277,7 @@ RouteFix RouteLocalizer::headingAt(const cv::Mat& image, int place) {
   auto q = describe(image, levels ? &*levels : nullptr);
   RouteFix fix;
   fix.place = place;
+  fix.heading_place = place;
   heading(q, levels ? &*levels : nullptr, fix);
   return fix;
 }
@@ -230,7 +294,9 @@ RouteFix RouteLocalizer::process(const cv::Mat& image, int query_index) {
   } else {
     q = describe(image, nullptr);
   }
-  const std::vector<float>& costs = matcher_.push(differences(q));
+  updateSpeedModel();
+  const std::vector<float> diff = differences(q);
+  const std::vector<float>& costs = matcher_.push(diff);
   const BestMatch bm = bestMatch(costs, params_.exclude);
   RouteFix fix;
   fix.query_index = query_index;
@@ -250,7 +316,14 @@ RouteFix RouteLocalizer::process(const cv::Mat& image, int query_index) {
   }
   fix.confidence = fix.probability;
   ++frames_;
+  track_.emplace_back(fix.place, fix.probability);
 
+  fix.heading_place = fix.place;
+  const int n = static_cast<int>(route_.size());
+  for (int k = std::max(0, fix.place - params_.heading_neighbours);
+       k <= std::min(n - 1, fix.place + params_.heading_neighbours); ++k) {
+    if (diff[k] < diff[fix.heading_place]) fix.heading_place = k;
+  }
   heading(q, levels ? &*levels : nullptr, fix);
   fix.process_ms =
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();

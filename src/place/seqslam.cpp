@@ -30,6 +30,7 @@ std::string DpParams::validate() const {
     return "dp steps must satisfy 0 <= min_step <= max_step <= 50";
   }
   if (!(step_penalty >= 0.0f)) return "dp step_penalty must be >= 0";
+  if (!(speed >= 0.0f && speed <= 50.0f)) return "dp speed must be in [0, 50] places per frame";
   if (!(change_penalty >= 0.0f)) return "dp change_penalty must be >= 0";
   if (no_double_stop && max_step < 1) return "dp no_double_stop needs max_step >= 1";
   return "";
@@ -103,6 +104,12 @@ std::vector<float> dpSequenceCosts(const std::vector<const float*>& cols, int n,
   }
   const size_t k_count = cols.size();
   constexpr float kInf = std::numeric_limits<float>::infinity();
+  // Penalty of each step relative to the cheapest (the whole step nearest the speed).
+  auto dev = [&](int s) { return std::abs(static_cast<float>(s) - p.speed); };
+  float dev_min = kInf;
+  for (int s = p.min_step; s <= p.max_step; ++s) dev_min = std::min(dev_min, dev(s));
+  std::vector<float> pen(p.max_step + 1, 0.0f);
+  for (int s = p.min_step; s <= p.max_step; ++s) pen[s] = p.step_penalty * (dev(s) - dev_min);
   std::vector<float> prev(cols[0], cols[0] + n), cur(n);
   // Back-pointers only when a path is wanted (tests, diagnostics).
   std::vector<std::vector<int>> back;
@@ -115,7 +122,7 @@ std::vector<float> dpSequenceCosts(const std::vector<const float*>& cols, int n,
       for (int s = p.min_step; s <= p.max_step; ++s) {
         const int j = i - s;
         if (j < 0) break;
-        const float v = prev[j] + p.step_penalty * static_cast<float>(std::abs(s - 1));
+        const float v = prev[j] + pen[s];
         if (v < best) {
           best = v;
           arg = j;
@@ -123,7 +130,7 @@ std::vector<float> dpSequenceCosts(const std::vector<const float*>& cols, int n,
       }
       if (arg < 0) {
         // Near the route start a path may begin before the first place: clamp to place 0.
-        best = prev[0] + p.step_penalty * static_cast<float>(std::abs(i - 1));
+        best = prev[0] + p.step_penalty * std::max(0.0f, dev(i) - dev_min);
         arg = 0;
       }
       cur[i] = c[i] + best;
@@ -170,6 +177,14 @@ std::vector<float> lineSequenceCosts(const std::vector<const float*>& cols, int 
 SequenceMatcher::SequenceMatcher(int n, const SeqSlamParams& params) : n_(n), params_(params) {
   if (const std::string why = params.validate(); !why.empty()) throw InputError(why);
   if (n < 1) throw InputError("sequence matcher needs a route with at least one place");
+}
+
+void SequenceMatcher::setSpeedModel(float speed, float step_penalty) {
+  DpParams dp = params_.dp;
+  dp.speed = speed;
+  dp.step_penalty = step_penalty;
+  if (const std::string why = dp.validate(); !why.empty()) throw InputError(why);
+  params_.dp = dp;
 }
 
 const std::vector<float>& SequenceMatcher::push(const std::vector<float>& differences) {

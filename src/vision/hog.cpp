@@ -43,35 +43,44 @@ HogGradients computeHogGradients(const cv::Mat& image, const HogParams& params) 
   out.w1.resize(n);
   const int nb = params.bins;
   const float bin_width = static_cast<float>(M_PI) / static_cast<float>(nb);
-  // Central differences with replicated borders, then magnitude and angle in one vectorized
-  // pass (cv::cartToPolar: angle accurate to about 0.3 degrees, far below a bin).
-  cv::Mat gx, gy, mag, ang;
-  const cv::Mat kx = (cv::Mat_<float>(1, 3) << -1.0f, 0.0f, 1.0f);
-  cv::filter2D(g, gx, CV_32F, kx, cv::Point(-1, -1), 0.0, cv::BORDER_REPLICATE);
-  cv::filter2D(g, gy, CV_32F, kx.t(), cv::Point(-1, -1), 0.0, cv::BORDER_REPLICATE);
+  // Central differences with replicated borders (direct loops: cv::filter2D's set-up costs
+  // more than the filtering on the small views of the heading scan), then magnitude and
+  // angle in one vectorized pass (cv::cartToPolar: angle accurate to about 0.3 degrees, far
+  // below a bin).
+  const int w = g.cols, h = g.rows;
+  cv::Mat gx(h, w, CV_32F), gy(h, w, CV_32F), mag, ang;
+  for (int y = 0; y < h; ++y) {
+    const float* r = g.ptr<float>(y);
+    const float* up = g.ptr<float>(std::max(y - 1, 0));
+    const float* dn = g.ptr<float>(std::min(y + 1, h - 1));
+    float* ox = gx.ptr<float>(y);
+    float* oy = gy.ptr<float>(y);
+    ox[0] = r[std::min(1, w - 1)] - r[0];
+    for (int x = 1; x + 1 < w; ++x) ox[x] = r[x + 1] - r[x - 1];
+    if (w > 1) ox[w - 1] = r[w - 1] - r[w - 2];
+    for (int x = 0; x < w; ++x) oy[x] = dn[x] - up[x];
+  }
   cv::cartToPolar(gx, gy, mag, ang, false);
   const float pi = static_cast<float>(M_PI);
-  for (int y = 0; y < g.rows; ++y) {
+  for (int y = 0; y < h; ++y) {
     const float* m = mag.ptr<float>(y);
     const float* a = ang.ptr<float>(y);
-    for (int x = 0; x < g.cols; ++x) {
-      const size_t i = static_cast<size_t>(y) * g.cols + x;
-      if (m[x] <= 0.0f) {
-        out.b0[i] = out.b1[i] = 0;
-        out.w0[i] = out.w1[i] = 0.0f;
-        continue;
-      }
+    const size_t row = static_cast<size_t>(y) * w;
+    for (int x = 0; x < w; ++x) {
+      const size_t i = row + x;
       float an = a[x];  // [0, 2 pi) -> unsigned orientation in [0, pi)
-      if (an >= pi) an -= pi;
-      if (an >= pi) an = 0.0f;
-      // Linear interpolation between the two nearest bin centres (circular).
+      an = an >= pi ? an - pi : an;
+      an = an >= pi ? 0.0f : an;
+      // Linear interpolation between the two nearest bin centres (circular); pos >= -0.5,
+      // so truncation of pos + 1 is the floor.
       const float pos = an / bin_width - 0.5f;
-      const int b0 = static_cast<int>(std::floor(pos));
+      const int b0 = static_cast<int>(pos + 1.0f) - 1;
       const float frac = pos - static_cast<float>(b0);
-      out.b0[i] = static_cast<uint8_t>(b0 < 0 ? b0 + nb : b0);
-      out.b1[i] = static_cast<uint8_t>(b0 + 1 >= nb ? b0 + 1 - nb : b0 + 1);
-      out.w0[i] = m[x] * (1.0f - frac);
-      out.w1[i] = m[x] * frac;
+      const bool zero = !(m[x] > 0.0f);
+      out.b0[i] = static_cast<uint8_t>(zero ? 0 : (b0 < 0 ? b0 + nb : b0));
+      out.b1[i] = static_cast<uint8_t>(zero ? 0 : (b0 + 1 >= nb ? b0 + 1 - nb : b0 + 1));
+      out.w0[i] = zero ? 0.0f : m[x] * (1.0f - frac);
+      out.w1[i] = zero ? 0.0f : m[x] * frac;
     }
   }
   return out;
@@ -96,14 +105,28 @@ HogDescriptor hogWindow(const HogGradients& g, int x0, int y0, int width, int he
   std::vector<float> hist(static_cast<size_t>(d.rows) * d.cols * nb, 0.0f);
   for (int y = 0; y < d.rows * cs; ++y) {
     const size_t row = static_cast<size_t>(y0 + y) * g.width + x0;
-    const int cy = y / cs;
-    for (int x = 0; x < d.cols * cs; ++x) {
-      const size_t i = row + x;
-      float* cell = &hist[(static_cast<size_t>(cy) * d.cols + x / cs) * nb];
-      cell[g.b0[i]] += g.w0[i];
-      cell[g.b1[i]] += g.w1[i];
+    float* cells = &hist[static_cast<size_t>(y / cs) * d.cols * nb];
+    for (int c = 0; c < d.cols; ++c, cells += nb) {
+      for (size_t i = row + static_cast<size_t>(c) * cs, e = i + cs; i < e; ++i) {
+        cells[g.b0[i]] += g.w0[i];
+        cells[g.b1[i]] += g.w1[i];
+      }
     }
   }
+  return normalizeHogCells(std::move(hist), d.rows, d.cols, params);
+}
+
+HogDescriptor normalizeHogCells(std::vector<float> hist, int rows, int cols,
+                                const HogParams& params) {
+  if (const std::string why = params.validate(); !why.empty()) throw InputError(why);
+  const int cs = params.cell_size;
+  const int nb = params.bins;
+  WF_ASSERT(rows >= 1 && cols >= 1 && hist.size() == static_cast<size_t>(rows) * cols * nb,
+            "hog cell histograms have the wrong size");
+  HogDescriptor d;
+  d.rows = rows;
+  d.cols = cols;
+  d.bins = nb;
   // Energy per cell, then normalize each cell by the energy of its 3x3 neighbourhood.
   std::vector<float> energy(static_cast<size_t>(d.rows) * d.cols, 0.0f);
   for (size_t c = 0; c < energy.size(); ++c) {

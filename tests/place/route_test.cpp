@@ -421,6 +421,43 @@ TEST(RouteHeading, ParallaxScanUndoesLateralOffset) {
     EXPECT_NEAR(f.heading_deg, turn, 2.0) << "lateral " << lateral << " turn " << turn;
     EXPECT_NEAR(f.lateral_m, lateral, 0.2) << "lateral " << lateral << " turn " << turn;
     rot_worst = std::max(rot_worst, std::abs(f.rotation_heading_deg - turn));
+    // Candidates from each view's own gradients (resampled images; the sampled votes of the
+    // query levels are the default) find the turn as well.
+    lp.parallax.sampled_votes = false;
+    RouteLocalizer exact(b, lp);
+    exact.setQueryCamera(wide);
+    const RouteFix e = exact.process(q);
+    EXPECT_NEAR(e.heading_deg, turn, 2.0) << "exact, lateral " << lateral << " turn " << turn;
   }
   EXPECT_GT(rot_worst, 4.0);  // the rotation-only scan is fooled (why the depth is stored)
+}
+
+// The query's half-octave levels (area averaging, our separable taps) agree with OpenCV's
+// INTER_AREA resize to within one grey level.
+TEST(RouteHeading, QueryLevelsAreAreaAverages) {
+  cv::Mat grey;
+  cv::cvtColor(scene(640, 480, 5), grey, cv::COLOR_BGR2GRAY);
+  ViewWarp w;
+  w.query_width = 640;
+  w.query_height = 480;
+  w.pre_scale = 0.58;
+  QueryLevels levels(grey, w);
+  cv::Mat prev = grey;
+  for (int l = 0; l < 3; ++l) {
+    const cv::Mat& got = levels.at(l);
+    const double p = 0.58 * std::pow(2.0, -0.5 * l);
+    ASSERT_EQ(got.cols, static_cast<int>(std::lround(640 * p)));
+    ASSERT_EQ(got.rows, static_cast<int>(std::lround(480 * p)));
+    cv::Mat ref, diff;
+    cv::resize(prev, ref, got.size(), 0, 0, cv::INTER_AREA);
+    cv::absdiff(got, ref, diff);
+    double worst = 0.0;
+    cv::minMaxLoc(diff, nullptr, &worst);
+    EXPECT_LE(worst, 1.0) << "level " << l;
+    prev = got;
+  }
+  // The votes of a level are its HOG gradients.
+  const wayfinder::vision::HogGradients& v = levels.votes(0, wayfinder::vision::HogParams{});
+  EXPECT_EQ(v.width, levels.at(0).cols);
+  EXPECT_EQ(v.height, levels.at(0).rows);
 }

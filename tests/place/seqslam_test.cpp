@@ -79,6 +79,45 @@ TEST(SeqSlam, DpRecoversAlignmentWithSpeedChanges) {
   EXPECT_NE(got_slow, path);
 }
 
+// A walker at half the recording speed (a stop every other frame) beside a decoy valley that
+// advances one place per frame: with the speed assumed to be 1 the step penalty prefers the
+// decoy; told the speed (0.5 places per frame) the DP follows the walker.
+TEST(SeqSlam, DpSpeedModelFollowsSlowWalker) {
+  const int n = 80, frames = 10;
+  std::vector<std::vector<float>> cols(frames, std::vector<float>(n, 3.0f));
+  std::vector<int> walker, decoy;
+  for (int k = 0; k < frames; ++k) {
+    walker.push_back(20 + k / 2);
+    decoy.push_back(50 + k);
+    cols[k][walker.back()] = 1.0f;
+    cols[k][decoy.back()] = 2.0f;
+  }
+  std::vector<const float*> ptrs;
+  for (const auto& c : cols) ptrs.push_back(c.data());
+  DpParams one;  // speed 1, step penalty 3
+  std::vector<int> got;
+  std::vector<float> costs = dpSequenceCosts(ptrs, n, one, &got);
+  EXPECT_EQ(got, decoy);
+  DpParams half = one;
+  half.speed = 0.5f;
+  costs = dpSequenceCosts(ptrs, n, half, &got);
+  EXPECT_EQ(got, walker);
+  EXPECT_NEAR(costs[walker.back()], 1.0f, 1e-5f);  // steps 0 and 1 are both free at 0.5
+  // At 0.7 a stop costs 0.4 of the penalty: 5 stops, 2.0 in all, over 10 frames.
+  DpParams slow = one;
+  slow.speed = 0.7f;
+  costs = dpSequenceCosts(ptrs, n, slow, &got);
+  EXPECT_EQ(got, walker);
+  EXPECT_NEAR(costs[walker.back()], 1.0f + 5 * 0.4f * 3.0f / frames, 1e-4f);
+  // The matcher takes the speed model per push; an invalid one is an input error.
+  SeqSlamParams sp;
+  SequenceMatcher m(n, sp);
+  EXPECT_THROW(m.setSpeedModel(-1.0f, 3.0f), wayfinder::InputError);
+  EXPECT_THROW(m.setSpeedModel(1.0f, -3.0f), wayfinder::InputError);
+  m.setSpeedModel(0.5f, 3.0f);
+  EXPECT_FLOAT_EQ(m.params().dp.speed, 0.5f);
+}
+
 TEST(SeqSlam, LineSearchFindsConstantVelocity) {
   std::vector<int> path;
   for (int k = 0; k < 10; ++k) path.push_back(100 + k);

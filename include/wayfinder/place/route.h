@@ -88,11 +88,16 @@ class QueryLevels {
   QueryLevels(const cv::Mat& image, const ViewWarp& warp);
   /// The query at level l (0..4): resized by pre_scale * 2^(-l/2).
   const cv::Mat& at(int l);
+  /// HOG votes (per-pixel orientation bins and weights) of the whole level l, computed when
+  /// first asked for (the parallax scan samples them instead of taking each candidate's
+  /// gradients).
+  const vision::HogGradients& votes(int l, const vision::HogParams& hog);
 
  private:
   cv::Mat grey_;
   double pre_scale_;
   std::vector<cv::Mat> levels_;
+  std::vector<vision::HogGradients> votes_;
 };
 /// Maps for `yaw_deg` offsets of a query camera (intrinsics scaled to width x height) into
 /// the route's HOG view (`thumb` false; one extra column each side for the gradients) or
@@ -122,6 +127,10 @@ struct ParallaxScanParams {
   double yaw_step_deg = 2.5;              ///< yaw step of the grid, degrees
   int refine = 0;                         ///< refinement rounds
   double lateral_step_m = 0.25;           ///< first refinement's lateral step, m
+  /// Each candidate's HOG from the query level's votes at its nearest pixels (gradients of
+  /// the level taken once) instead of from the candidate view resampled and differentiated
+  /// (false; about 10 times the cost).
+  bool sampled_votes = true;
   /// Empty when valid; otherwise what is wrong.
   std::string validate() const;
 };

@@ -46,7 +46,10 @@ struct RouteScore {
   double median_heading_err = -1.0;  ///< degrees (-1 unknown)
   double heading_in_range = -1.0;    ///< share of frames whose true heading is inside the scan
   double heading_within_5_in_range = -1.0;  ///< heading_within_5 over those frames only
-  double ms_per_frame = 0.0;                ///< median processing time per query frame, ms
+  /// Heading errors > 5 degrees by cause: true heading outside the scan; else the heading's
+  /// place is not the true one; else at the true place.
+  int heading_fail_beyond = 0, heading_fail_place = 0, heading_fail_at_true = 0;
+  double ms_per_frame = 0.0;  ///< median processing time per query frame, ms
 };
 
 /// Scores fixes against truth (`tolerance` places counts as correct).

@@ -31,11 +31,27 @@ struct RouteLocalizerParams {
   /// of them, and their spread is then noise. 0: seq.norm_window places only.
   double norm_window_m = 30.0;
   ParallaxScanParams parallax;  ///< its offsets
+  /// Parallax searches around this many local minima of the rotation-only scan (best first,
+  /// more than the search's yaw range apart); the lowest cost wins.
+  int parallax_seeds = 1;
   int match_offset_stride = 2;  ///< use every Nth scan offset in matching (>= 1)
   int exclude = 10;             ///< places excluded around the best for the ratio test
+  /// The heading is taken to the view, among the matched place +- this many, that the query
+  /// frame resembles most (smallest difference; neighbours of a sequence match are often
+  /// nearer the walker); 0: the matched place's.
+  int heading_neighbours = 0;
   int prob_radius = 2;          ///< belief summed over +-this many places for "probability"
   bool start_at_first = false;  ///< prior: the walker starts at the first place (route start)
   int start_spread = 3;         ///< with start_at_first: prior uniform over this many places
+  /// Online speed ratio (places per query frame) for the DP's speed: the matched place's
+  /// advance over the last speed_frames fixes whose probability is >= speed_min_prob,
+  /// clamped to [speed_min, speed_max]; 0: the fixed seq.dp.speed.
+  int speed_frames = 0;
+  double speed_min_prob = 0.5;              ///< fixes used for the estimate, probability
+  double speed_min = 0.5, speed_max = 1.5;  ///< clamp of the estimate, places per frame
+  /// While the sequence window is not full (the first seq.ds - 1 frames): the DP's step
+  /// penalty times this (the walker's speed is not known yet; a start is often slow).
+  double startup_penalty_scale = 0.4;
   /// seq with norm_window widened to norm_window_m of `route` (mean place spacing).
   SeqSlamParams seqFor(const Route& route) const;
   /// Plain SeqSLAM: patch-normalized intensities, constant-velocity lines, no Markov.
@@ -52,6 +68,7 @@ struct RouteFix {
   double confidence = 0.0;            ///< score for precision-recall: higher = more certain
   double ratio = 1.0;                 ///< best / second-best sequence cost outside +-exclude
   double heading_deg = 0.0;           ///< turn this much (right positive) to face the recorded view
+  int heading_place = -1;             ///< the place whose recorded view heading_deg refers to
   bool heading_valid = false;         ///< false when the query is no wider than the recorded view
   double heading_range_deg = 0.0;     ///< largest scan offset that fitted in the query, degrees
   double rotation_heading_deg = 0.0;  ///< the rotation-only scan's heading (before parallax)
@@ -105,6 +122,8 @@ class RouteLocalizer {
   SequenceMatcher matcher_;
   MarkovLocalizer markov_;
   int frames_ = 0;
+  std::vector<std::pair<int, double>> track_;  // (place, probability) of each fix so far
+  void updateSpeedModel();
   const float* placeDesc(int i) const;
   void prepare(const cv::Mat& image);
   std::vector<uint8_t> matchingOffsets() const;

@@ -19,7 +19,11 @@ void localNormalize(const float* d, int n, int window, float min_std, float* out
 struct DpParams {
   int min_step = 0;           ///< fewest places advanced per query frame (speed ratio bound)
   int max_step = 3;           ///< most places advanced per query frame (speed ratio bound)
-  float step_penalty = 3.0f;  ///< cost added per place of |step - 1|, normalized units
+  float step_penalty = 3.0f;  ///< cost added per place of |step - speed|, normalized units
+  /// Expected places per query frame (the recording / query speed ratio): a step s costs
+  /// step_penalty * (|s - speed| - min over steps of |s' - speed|), so the nearest whole
+  /// step is free. 1: the recording speed.
+  float speed = 1.0f;
   /// Cost per place of change between consecutive steps (the DP then runs over (place, last
   /// step) states, so a steady speed other than 1 place per frame is cheap when step_penalty
   /// is small), normalized units; 0 with no_double_stop false: the plain place DP.
@@ -82,6 +86,9 @@ class SequenceMatcher {
   /// Frames currently in the window.
   int frames() const { return static_cast<int>(window_.size()); }
   const SeqSlamParams& params() const { return params_; }
+  /// Sets the DP's expected places per query frame and step penalty for the next push()
+  /// (online speed estimate, start-up phase). Throws InputError if invalid.
+  void setSpeedModel(float speed, float step_penalty);
 
  private:
   int n_;

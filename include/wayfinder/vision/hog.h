@@ -49,6 +49,12 @@ HogGradients computeHogGradients(const cv::Mat& image, const HogParams& params =
 HogDescriptor hogWindow(const HogGradients& gradients, int x0, int y0, int width, int height,
                         const HogParams& params = {});
 
+/// HOG from cell histograms (rows * cols * bins votes, row-major, bins innermost): each cell
+/// normalized by the energy of its 3x3-cell neighbourhood and clipped (hogWindow's last step;
+/// for callers that gather votes themselves). Throws InputError if params are invalid.
+HogDescriptor normalizeHogCells(std::vector<float> hist, int rows, int cols,
+                                const HogParams& params = {});
+
 /// Mean absolute difference of two equally long vectors (0 for empty ones).
 float meanAbsDiff(const float* a, const float* b, size_t n);
 
