@@ -92,9 +92,11 @@ void runOne(const TrialArgs& a) {
   if (!a.trace.empty()) {
     std::FILE* f = std::fopen(a.trace.c_str(), "w");
     if (!f) throw wayfinder::IoError("cannot write '" + a.trace + "'");
-    std::fprintf(f, "# t_s true_x true_y true_yaw est_x est_y (plan frame, m, rad)\n");
+    std::fprintf(f,
+                 "# t_s true_x true_y true_yaw est_x est_y est_yaw sigma (plan frame, m, rad)\n");
     for (const auto& s : r.trace)
-      std::fprintf(f, "%.3f %.3f %.3f %.4f %.3f %.3f\n", s[0], s[1], s[2], s[3], s[4], s[5]);
+      std::fprintf(f, "%.3f %.3f %.3f %.4f %.3f %.3f %.4f %.3f\n", s[0], s[1], s[2], s[3], s[4],
+                   s[5], s[6], s[7]);
     std::fclose(f);
   }
   nlohmann::json j = ws::toJson(r);

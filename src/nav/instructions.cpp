@@ -97,13 +97,16 @@ nlohmann::json toJson(const GuidanceEvent& e) {
 std::string InstructionParams::validate() const {
   if (!(now_m > 0 && announce_m > now_m)) return "need 0 < now_m < announce_m";
   if (door_clear_m < 0) return "door_clear_m must be >= 0";
+  if (!(turn_from_heading_max_deg >= 0)) return "turn_from_heading_max_deg must be >= 0";
   if (!(lead_s >= 0 && min_now_m > 0 && min_now_m <= now_m))
     return "need lead_s >= 0 and 0 < min_now_m <= now_m";
   if (!(correct_deg > 0 && correct_deg < wrong_way_deg && correct_hold_s >= 0 &&
         correct_every_s >= 0 && correct_settle_s >= 0 && pursuit_m > 0))
     return "bad heading-correction settings";
-  if (!(arrive_radius_m >= arrive_m && standing_mps >= 0))
-    return "need arrive_radius_m >= arrive_m and standing_mps >= 0";
+  if (!(arrive_radius_m >= arrive_pass_m && arrive_pass_m >= arrive_m && standing_mps >= 0))
+    return "need arrive_m <= arrive_pass_m <= arrive_radius_m and standing_mps >= 0";
+  if (!(approach_m > 0 && approach_settle_s >= 0 && approach_max_turn_deg_s > 0))
+    return "need approach_m > 0, approach_settle_s >= 0 and approach_max_turn_deg_s > 0";
   if (!(pass_m >= 0 && leg_merge_m >= 0)) return "pass_m and leg_merge_m must be >= 0";
   if (!(reassure_every_m > 0 && reassure_skip_first_m >= 0)) return "bad reassurance distances";
   if (!(off_route_m > back_on_route_m && replan_m >= off_route_m && back_on_route_m > 0))
@@ -141,6 +144,7 @@ void InstructionEngine::setRoute(Route route) {
   align_dir_.reset();
   heading_off_since_.reset();
   last_stop_dist_.reset();
+  approach_turns_ = 0;
   // A queued message about the old route is meaningless now.
   if (pending_ && pending_->event.kind != EventKind::kHazard &&
       pending_->event.kind != EventKind::kOffRoute) {
@@ -206,7 +210,9 @@ void InstructionEngine::trackSpeed(const PlanPose& pose, TimeNs t) {
   if (last_pose_ && t > last_pose_t_ && last_pose_->floor == pose.floor) {
     const double dt = nsToSeconds(t - last_pose_t_);
     const double v = std::min(kMaxMps, (pose.p - last_pose_->p).norm() / dt);
+    const double w = std::abs(wrapAngle(pose.yaw - last_pose_->yaw)) / dt;
     speed_ += (1.0 - std::exp(-dt / kTauS)) * (v - speed_);
+    yaw_rate_ += (1.0 - std::exp(-dt / kTauS)) * (w - yaw_rate_);
   }
   last_pose_ = pose;
   last_pose_t_ = t;
@@ -437,6 +443,28 @@ void InstructionEngine::stopSpeech(TimeNs t_ns) {
   busy_until_ = t_ns;
 }
 
+InstructionEngine::Candidate InstructionEngine::offRouteMessage(const PlanPose& pose,
+                                                                TimeNs t) const {
+  const auto proj = route_.project(pose, s_ - 2.0);
+  const RouteArea* foreign = route_.foreignAreaAt(pose);
+  std::string text = foreign && !foreign->name.empty()
+                         ? "Off route, you are in " + foreign->name + "."
+                         : std::string("Off route.");
+  HapticCode h = HapticCode::kStop;
+  std::optional<double> bearing;
+  if (proj) {
+    bearing = wrapAngle(headingTo(pose.p, proj->closest) - pose.yaw);
+    const TurnClass tc = classifyTurn(*bearing, p_.turn_words);
+    text += tc == TurnClass::kStraight ? " The route is ahead."
+                                       : " " + capitalize(turnPhrase(tc)) + ".";
+    h = turnHaptic(tc);
+  }
+  Candidate c = make(EventKind::kOffRoute, text, h, kPriorityUrgent, t);
+  c.event.bearing_rad = bearing;
+  if (proj) c.event.distance_m = proj->lateral;
+  return c;
+}
+
 std::vector<GuidanceEvent> InstructionEngine::update(const PlanPose& pose, TimeNs t,
                                                      double position_sigma_m) {
   std::vector<GuidanceEvent> out;
@@ -450,6 +478,9 @@ std::vector<GuidanceEvent> InstructionEngine::update(const PlanPose& pose, TimeN
     if (stale(c, t)) {
       ++dropped_;  // stale: not regenerated
     } else {
+      // Where the route lies is said from where the user stands and faces now, not from
+      // where they were when the message was queued (they may have turned meanwhile).
+      if (c.event.kind == EventKind::kOffRoute) c = offRouteMessage(pose, c.created);
       release(std::move(c), t, &out);
     }
     promoteDeferred(t);  // what waited behind it is next
@@ -498,24 +529,9 @@ std::vector<GuidanceEvent> InstructionEngine::update(const PlanPose& pose, TimeN
     const bool repeat_ok =
         !last_off_route_t_ || nsToSeconds(t - *last_off_route_t_) >= p_.off_route_repeat_s;
     if ((foreign || lateral > p_.off_route_m) && (!off_route_ || repeat_ok)) {
-      std::string text = foreign && !foreign->name.empty()
-                             ? "Off route, you are in " + foreign->name + "."
-                             : std::string("Off route.");
-      HapticCode h = HapticCode::kStop;
-      std::optional<double> bearing;
-      if (proj) {
-        bearing = wrapAngle(headingTo(pose.p, proj->closest) - pose.yaw);
-        const TurnClass tc = classifyTurn(*bearing, p_.turn_words);
-        text += tc == TurnClass::kStraight ? " The route is ahead."
-                                           : " " + capitalize(turnPhrase(tc)) + ".";
-        h = turnHaptic(tc);
-      }
       off_route_ = true;
       last_off_route_t_ = t;
-      Candidate c = make(EventKind::kOffRoute, text, h, kPriorityUrgent, t);
-      c.event.bearing_rad = bearing;
-      if (proj) c.event.distance_m = lateral;
-      cands.push_back(std::move(c));
+      cands.push_back(offRouteMessage(pose, t));
     }
     if ((foreign || lateral > p_.replan_m) && !replan_requested_) {
       replan_requested_ = true;
@@ -631,13 +647,15 @@ void InstructionEngine::guideOnRoute(const PlanPose& pose, const RouteProjection
   // the door but across the corridor is not there.
   const Eigen::Vector2d goal = route_.waypoints.back().p;
   const double goal_dist = (pose.p - goal).norm();
-  const Eigen::Vector2d stop_at =
-      pose.p + speed_ * p_.lead_s * Eigen::Vector2d(std::cos(pose.yaw), std::sin(pose.yaw));
-  // Passing the destination at a little more than arrive_m, the stop point is closest to it
-  // now: better there than walking on.
+  const Eigen::Vector2d heading(std::cos(pose.yaw), std::sin(pose.yaw));
+  const Eigen::Vector2d stop_at = pose.p + speed_ * p_.lead_s * heading;
+  // Passing the destination a little wide, the stop point is closest to it now: better there
+  // than walking on. Passing wider than arrive_pass_m, the user is turned to it instead (below);
+  // after such a turn a closest pass within arrive_radius_m will do.
   const double stop_dist = (stop_at - goal).norm();
+  const double pass_limit = approach_turns_ > 0 ? p_.arrive_radius_m : p_.arrive_pass_m;
   const bool receding =
-      last_stop_dist_ && stop_dist > *last_stop_dist_ && *last_stop_dist_ <= p_.arrive_radius_m;
+      last_stop_dist_ && stop_dist > *last_stop_dist_ && *last_stop_dist_ <= pass_limit;
   last_stop_dist_ = stop_dist;
   if (d.type == Decision::kDestination && remaining <= p_.arrive_radius_m + speed_ * p_.lead_s &&
       (stop_dist <= p_.arrive_m || receding ||
@@ -660,11 +678,15 @@ void InstructionEngine::guideOnRoute(const PlanPose& pose, const RouteProjection
     return;
   }
 
-  // Level with the destination (or past it) but not heading there: turn the user to it.
-  if (d.type == Decision::kDestination && remaining <= leadDistance(p_.arrive_radius_m) &&
-      goal_dist <= p_.announce_m &&
-      (!last_action_t_ || nsToSeconds(t - *last_action_t_) >= p_.correct_settle_s)) {
-    const double bearing = wrapAngle(headingTo(pose.p, goal) - pose.yaw);
+  // The stop point is level with the destination (or past it) but beside it (the far side of
+  // the corridor, a wide pass in a hall), or the user walks away from it: turn the user to
+  // it, as seen from where the turn will be made (the stop point), then arrive on the way in.
+  const double stop_ahead = (goal - stop_at).dot(heading);
+  if (d.type == Decision::kDestination && goal_dist <= p_.approach_m &&
+      remaining <= p_.approach_m && stop_ahead <= 0.0 &&
+      yaw_rate_ < p_.approach_max_turn_deg_s * kDeg &&
+      (!last_action_t_ || nsToSeconds(t - *last_action_t_) >= p_.approach_settle_s)) {
+    const double bearing = wrapAngle(headingTo(stop_at, goal) - pose.yaw);
     const TurnClass tc = classifyTurn(bearing, p_.turn_words);
     if (std::abs(bearing) > p_.correct_deg * kDeg && tc != TurnClass::kStraight) {
       Candidate c = make(EventKind::kTurnNow, capitalize(turnPhrase(tc)) + " now.", turnHaptic(tc),
@@ -672,6 +694,7 @@ void InstructionEngine::guideOnRoute(const PlanPose& pose, const RouteProjection
       c.event.bearing_rad = bearing;
       c.event.distance_m = goal_dist;
       cands->push_back(std::move(c));
+      ++approach_turns_;
       return;
     }
   }
@@ -729,15 +752,28 @@ void InstructionEngine::guideOnRoute(const PlanPose& pose, const RouteProjection
                kPriorityUrgent, t);
       waiting_floor_ = d.to_floor;
     } else {
-      const TurnClass tc = classifyTurn(d.angle, p_.turn_words);
-      c = make(EventKind::kTurnNow, capitalize(turnPhrase(tc)) + " now.", turnHaptic(tc),
-               kPriorityUrgent, t);
-      c.event.bearing_rad = d.angle;
+      // The turn word from where the user faces now (they turn by the word from there): a
+      // user who veered or cut the corner would otherwise over-turn by as much. Facing the
+      // next leg already (within the straight band), no turn is said; the align tick and
+      // heading corrections do the rest.
+      double angle = wrapAngle(d.out_dir - pose.yaw);
+      TurnClass tc = classifyTurn(angle, p_.turn_words);
+      if (std::abs(wrapAngle(angle - d.angle)) > p_.turn_from_heading_max_deg * kDeg) {
+        angle = d.angle;  // facing far off (still turning from the last cue): the route's turn
+        tc = classifyTurn(angle, p_.turn_words);
+      }
       align_dir_ = d.out_dir;
       align_until_ = t + sec(p_.align_window_s);
+      if (tc != TurnClass::kStraight) {
+        c = make(EventKind::kTurnNow, capitalize(turnPhrase(tc)) + " now.", turnHaptic(tc),
+                 kPriorityUrgent, t);
+        c.event.bearing_rad = angle;
+      }
     }
-    c.event.distance_m = std::max(0.0, remaining);
-    cands->push_back(std::move(c));
+    if (!c.event.text.empty()) {
+      c.event.distance_m = std::max(0.0, remaining);
+      cands->push_back(std::move(c));
+    }
   } else if (!d.announced && free && remaining <= p_.announce_m && remaining > now_m) {
     d.announced = true;
     std::string text = d.type == Decision::kDestination

@@ -236,7 +236,8 @@ TrialResult runTrial(const map::FloorPlan& plan, const TrialParams& params,
       res.loc_max_m = std::max(res.loc_max_m, err);
     }
     est.floor = floor;
-    res.trace.push_back({t, truth.p.x(), truth.p.y(), truth.yaw, est.p.x(), est.p.y()});
+    res.trace.push_back(
+        {t, truth.p.x(), truth.p.y(), truth.yaw, est.p.x(), est.p.y(), est.yaw, sigma});
     if (cues) {  // the chest depth camera -> obstacle pipeline -> hazard cues
       const auto& op = params.obstacles;
       const double z = op.eye_height_m + plan.floorOffsetAt(floor, truth.p) + bob(t);

@@ -605,3 +605,84 @@ TEST(InstructionEngine, ArrivesOnlyNearTheDestination) {
   EXPECT_TRUE(engine.arrived());
   EXPECT_LT(pose.p.y(), 1.8);
 }
+
+TEST(InstructionEngine, WidePassOfTheDoorTurnsTheUserToIt) {
+  // The destination node is on the door side of a 2 m corridor (y = 0); the user walks east
+  // along the far side (y = 0.9) and reacts to each cue 1 s after it. Passing 0.9 m wide, the
+  // stop point never comes within arrive_pass_m: no "You have arrived" (the user would stop
+  // ~1 m off), but "Turn right now." toward the door, then the arrival on the way in.
+  Route r;
+  r.waypoints = {wp(0, 0), wp(10, 0)};
+  r.destination_name = "Room 305";
+  r.landmarks = {lm("Room 305", "room", 10, -0.6)};
+  r.finalize();
+  InstructionParams p;
+  p.preview = false;
+  InstructionEngine engine(r, p);
+  PlanPose pose;
+  pose.p = {0, 0.9};
+  double yaw_target = 0, v = 1.0;
+  std::vector<std::pair<double, GuidanceEvent>> heard;
+  std::vector<GuidanceEvent> all;
+  bool stopped = false;
+  constexpr double kDt = 0.1, kReact = 1.0;
+  for (int i = 0; i <= 400 && !stopped; ++i) {
+    const double t = i * kDt;
+    while (!heard.empty() && heard.front().first <= t) {
+      const GuidanceEvent e = heard.front().second;
+      heard.erase(heard.begin());
+      if (e.kind == EventKind::kArrived) stopped = true;
+      if (e.kind == EventKind::kTurnNow && e.bearing_rad) yaw_target = pose.yaw + *e.bearing_rad;
+    }
+    if (stopped) break;
+    const double dyaw = std::clamp(wrapAngle(yaw_target - pose.yaw), -0.157, 0.157);  // 90 deg/s
+    pose.yaw = wrapAngle(pose.yaw + dyaw);
+    pose.p += v * kDt * std::max(0.2, std::cos(wrapAngle(yaw_target - pose.yaw))) *
+              Eigen::Vector2d(std::cos(pose.yaw), std::sin(pose.yaw));
+    for (const auto& e : engine.update(pose, secondsToNs(t))) {
+      all.push_back(e);
+      heard.push_back({t + kReact, e});
+    }
+  }
+  std::string log;
+  for (const auto& e : all) log += std::string(eventKindName(e.kind)) + ": " + e.text + "\n";
+  ASSERT_TRUE(stopped) << log;
+  const auto turn = std::find_if(
+      all.begin(), all.end(), [](const GuidanceEvent& e) { return e.kind == EventKind::kTurnNow; });
+  ASSERT_NE(turn, all.end()) << log;
+  EXPECT_EQ(turn->text, "Turn right now.") << log;
+  EXPECT_LT((pose.p - Eigen::Vector2d(10, 0)).norm(), 0.8) << log;
+  EXPECT_LT(pose.p.y(), 0.6) << log;  // came over to the door's side
+}
+
+TEST(InstructionEngine, QueuedOffRouteSaysTheTurnFromWhereTheUserFacesWhenSpoken) {
+  // Off route while a message is still being spoken: the queued "Off route. ..." names the
+  // turn from the pose at the moment it is spoken, not from where the user faced when it
+  // was queued (a user still turning would otherwise be sent round in a circle).
+  Route r;
+  r.waypoints = {wp(0, 0), wp(30, 0)};
+  r.finalize();
+  InstructionParams p;
+  p.preview = false;
+  InstructionEngine engine(r, p);
+  PlanPose pose;
+  double t = 0;
+  for (; t < 5.0; t += 0.1) {
+    pose.p = {t, 0};
+    engine.update(pose, secondsToNs(t));
+  }
+  ASSERT_TRUE(engine.repeatLast(secondsToNs(t)));  // the channel is busy for a while
+  pose.p = {5.0, 2.2};
+  pose.yaw = std::numbers::pi / 2;  // facing away from the route: "turn around" now
+  auto ev = engine.update(pose, secondsToNs(t + 0.1));
+  EXPECT_TRUE(ev.empty());           // queued behind the repeat
+  pose.yaw = -std::numbers::pi / 2;  // the user turns to face the route meanwhile
+  std::optional<GuidanceEvent> off;
+  for (int i = 2; i < 80 && !off; ++i)
+    for (const auto& e : engine.update(pose, secondsToNs(t + 0.1 * i)))
+      if (e.kind == EventKind::kOffRoute) off = e;
+  ASSERT_TRUE(off);
+  EXPECT_EQ(off->text, "Off route. The route is ahead.");
+  ASSERT_TRUE(off->bearing_rad);
+  EXPECT_NEAR(*off->bearing_rad, 0.0, 0.05);
+}

@@ -66,7 +66,10 @@ struct InstructionParams {
   /// "Turn now" and "You have arrived" are said this long before the point at the user's
   /// measured walking speed (a user acts on a short cue after about a second), s.
   double lead_s = 1.0;
-  double min_now_m = 0.3;     ///< ... but never closer to the point than this, m
+  double min_now_m = 0.3;  ///< ... but never closer to the point than this, m
+  /// "Turn left now" names the turn from the user's heading to the next leg, unless that
+  /// differs from the route's own turn by more than this (then the route's turn), deg
+  double turn_from_heading_max_deg = 60.0;
   double door_clear_m = 0.5;  ///< a turn just after a doorway: "now" once this far through it, m
   double pass_m = 1.0;        ///< a turn is passed this far beyond it along the route, m
   double leg_merge_m = 2.0;   ///< legs shorter than announce_m + this start with the turn, m
@@ -93,12 +96,20 @@ struct InstructionParams {
   /// "You have arrived" when the user, reacting in lead_s at the current speed, will stop
   /// within arrive_m of the destination, m ...
   double arrive_m = 0.6;
-  double arrive_radius_m = 1.0;    ///< ... or stands (below standing_mps) within this of it, m
-  double standing_mps = 0.3;       ///< slower than this counts as standing, m/s
-  double align_deg = 15.0;         ///< tick when heading is this close to the new leg, deg
-  double align_window_s = 10.0;    ///< look for alignment this long after a turn, s
-  double words_per_s = 2.5;        ///< speech rate used to estimate message length, 1/s
-  double speech_gap_s = 0.5;       ///< silence after each message, s
+  double arrive_radius_m = 1.0;  ///< ... or stands (below standing_mps) within this of it, m
+  /// ... or the stop point passes it this close and recedes (arrive_radius_m after a turn to
+  /// it), m
+  double arrive_pass_m = 0.8;
+  /// Within this of the destination, a stop point level with or past it but wide of it gets
+  /// "Turn right now." toward it (not within approach_settle_s of the last action), m
+  double approach_m = 3.0;
+  double approach_settle_s = 2.0;
+  double approach_max_turn_deg_s = 20.0;  ///< ... and only while turning slower than this, deg/s
+  double standing_mps = 0.3;              ///< slower than this counts as standing, m/s
+  double align_deg = 15.0;                ///< tick when heading is this close to the new leg, deg
+  double align_window_s = 10.0;           ///< look for alignment this long after a turn, s
+  double words_per_s = 2.5;               ///< speech rate used to estimate message length, 1/s
+  double speech_gap_s = 0.5;              ///< silence after each message, s
   double stale_s = 6.0;            ///< queued info/leg messages older than this are dropped, s
   double hazard_stale_s = 3.0;     ///< queued hazards older than this are dropped, s
   double uncertain_sigma_m = 1.5;  ///< position sigma above which distances get "about", m
@@ -169,6 +180,8 @@ class InstructionEngine {
   };
 
   void buildDecisions();
+  /// "Off route. Turn left." from this pose (turn word toward the route's nearest point).
+  Candidate offRouteMessage(const PlanPose& pose, TimeNs t) const;
   void submit(Candidate c, TimeNs t, std::vector<GuidanceEvent>* out);
   void release(Candidate c, TimeNs t, std::vector<GuidanceEvent>* out);
   bool stale(const Candidate& c, TimeNs t) const;
@@ -200,10 +213,12 @@ class InstructionEngine {
   std::optional<double> align_dir_;
   TimeNs align_until_ = 0;
   double sigma_ = 0.0;
-  double speed_ = 0.0;  ///< smoothed walking speed, m/s
+  double speed_ = 0.0;     ///< smoothed walking speed, m/s
+  double yaw_rate_ = 0.0;  ///< smoothed turning rate, rad/s (magnitude)
   std::optional<PlanPose> last_pose_;
   TimeNs last_pose_t_ = 0;
   std::optional<TimeNs> heading_off_since_, last_correct_t_, last_action_t_;
+  int approach_turns_ = 0;                ///< turns toward the destination given on this route
   std::optional<double> last_stop_dist_;  ///< where the user would stop, to the destination, m
   TimeNs busy_until_ = 0;
   std::optional<Candidate> pending_;

@@ -99,8 +99,9 @@ struct TrialResult {
   std::vector<std::string> sign_log;     ///< "305 read at 1.2 m" per passed number sign
   double cpu_s = 0, wall_s = 0;          ///< cost of the trial
   std::vector<TrialEvent> events;
-  /// Per frame: t (s), true x, y, yaw (m, rad), the engine's x, y (m), plan frame.
-  std::vector<std::array<double, 6>> trace;
+  /// Per frame: t (s), true x, y, yaw (m, rad), the engine's x, y, yaw and position sigma
+  /// (m, rad, m), plan frame.
+  std::vector<std::array<double, 8>> trace;
 };
 
 /// Runs one trial on `plan` (start and destination on the same floor). `on_event` sees each
