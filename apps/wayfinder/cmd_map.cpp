@@ -11,6 +11,7 @@
 #include <cmath>
 #include <cstdio>
 #include <map>
+#include <utility>
 #include <ctime>
 #include <fstream>
 #include <memory>
@@ -24,6 +25,8 @@ struct MapOptions {
   std::string dataset, out, vocab, floorplan, camera_yaml, info_path;
   std::string loop = "on", dynamic = "off", traj_out, reinit = "on";
   int64_t max_frames = -1;
+  int loop_global_ba = wayfinder::slam::LoopCloserParams{}.global_ba_iterations;
+  bool release_anchors = wayfinder::slam::LoopCloserParams{}.release_merged_anchors;
   bool threaded = false;
   bool quiet = false;
   bool dump = false;
@@ -63,23 +66,43 @@ void printLoops(const char* label, const wayfinder::slam::LoopStats& l,
   std::map<int64_t, wayfinder::SE3> gt;
   for (const auto& f : ds.frames())
     if (f.T_world_cam_gt) gt[f.t_ns] = *f.T_world_cam_gt;
+  // How far a loop's verified relative pose is from the truth; nullopt without truth.
+  auto offTruth = [&](const wayfinder::slam::LoopEvent& e,
+                      const wayfinder::SE3& T_cand_kf) -> std::optional<std::pair<double, double>> {
+    const auto a = gt.find(e.t_candidate_ns), b = gt.find(e.t_keyframe_ns);
+    if (a == gt.end() || b == gt.end()) return std::nullopt;
+    const wayfinder::SE3 err = (a->second.inverse() * b->second).inverse() * T_cand_kf;
+    return std::make_pair(err.translation().norm(), rotationDeg(err));
+  };
+  // A loop is true when its edge is within 0.3 m and 3 deg of the truth.
+  auto isTrue = [](const std::pair<double, double>& off) {
+    return off.first < 0.3 && off.second < 3.0;
+  };
+  int true_closed = 0, false_closed = 0;
   for (const auto& e : l.loops) {
     std::printf(
-        "  loop: keyframe %lld -> %lld, %d inliers, correction %.3f m %.2f deg after %.1f m, "
-        "%d points fused, %.0f ms",
+        "  loop: keyframe %lld -> %lld, %d inliers, correction %.3f m %.2f deg after %.1f m "
+        "(%.1f m through the map%s), %d points fused, %.0f ms",
         static_cast<long long>(e.keyframe), static_cast<long long>(e.candidate), e.inliers,
-        e.correction_m, e.correction_deg, e.path_m, e.points_fused, e.ms);
-    const auto a = gt.find(e.t_candidate_ns), b = gt.find(e.t_keyframe_ns);
-    if (a != gt.end() && b != gt.end()) {
-      const wayfinder::SE3 truth = a->second.inverse() * b->second;  // T_cand_kf
-      const wayfinder::SE3 loop_err = truth.inverse() * e.T_cand_kf;
-      const wayfinder::SE3 before_err = truth.inverse() * e.T_cand_kf_before;
-      std::printf("; vs truth: loop edge off %.3f m %.2f deg, estimate before %.3f m %.2f deg",
-                  loop_err.translation().norm(), rotationDeg(loop_err),
-                  before_err.translation().norm(), rotationDeg(before_err));
+        e.correction_m, e.correction_deg, e.path_m, e.drift_path_m,
+        e.merged_segments ? ", across segments" : "", e.points_fused, e.ms);
+    if (const auto off = offTruth(e, e.T_cand_kf)) {
+      const auto before = offTruth(e, e.T_cand_kf_before);
+      std::printf("; vs truth: loop edge off %.3f m %.2f deg (%s), estimate before %.3f m %.2f deg",
+                  off->first, off->second, isTrue(*off) ? "true" : "FALSE", before->first,
+                  before->second);
+      (isTrue(*off) ? true_closed : false_closed)++;
     }
     std::printf("\n");
   }
+  int true_refused = 0, false_refused = 0;
+  for (const auto& e : l.refused)
+    if (const auto off = offTruth(e, e.T_cand_kf)) (isTrue(*off) ? true_refused : false_refused)++;
+  if (!gt.empty())
+    std::printf(
+        "%sloops vs truth (edge within 0.3 m, 3 deg): closed %d true, %d false; refused by the "
+        "correction check %d true, %d false\n",
+        label, true_closed, false_closed, true_refused, false_refused);
 }
 
 }  // namespace
@@ -100,6 +123,11 @@ void addCommand_map(CLI::App& app) {
   cmd->add_option("--loop", o->loop,
                   "Loop closing: on | off | compare (runs off, then on, and prints both ATEs)")
       ->capture_default_str();
+  cmd->add_option("--loop-global-ba", o->loop_global_ba,
+                  "Global BA iterations after each closed loop (0: local BA around the loop)")
+      ->capture_default_str();
+  cmd->add_flag("--loop-release-anchors", o->release_anchors,
+                "A loop merging two map segments lets BA move the newer segment's first keyframe");
   cmd->add_option("--dynamic", o->dynamic, "Reject moving people: off | detect | geometry | both")
       ->capture_default_str();
   cmd->add_option("--trajectory", o->traj_out, "Write every frame's pose (TUM format)");
@@ -140,6 +168,8 @@ void addCommand_map(CLI::App& app) {
       throw wayfinder::InputError("map: --reinit must be on or off, not '" + o->reinit + "'");
     wayfinder::map::MapBuildParams p;
     p.slam.threaded = o->threaded;
+    p.slam.loop.global_ba_iterations = o->loop_global_ba;
+    p.slam.loop.release_merged_anchors = o->release_anchors;
     p.slam.tracker.reinit = o->reinit == "on";
     p.max_frames = o->max_frames;
     p.progress = !o->quiet;

@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <functional>
+#include <queue>
 #include <set>
 #include <sstream>
 #include <unordered_map>
@@ -79,6 +81,8 @@ std::string LoopCloserParams::validate() const {
   if (!(segment_link_weight > 0)) os << "loop.segment_link_weight must be > 0; ";
   if (pose_graph_iterations < 1) os << "loop.pose_graph_iterations must be >= 1; ";
   if (cooldown_keyframes < 0) os << "loop.cooldown_keyframes must be >= 0; ";
+  if (drift_min_weight < 1) os << "loop.drift_min_weight must be >= 1; ";
+  if (global_ba_iterations < 0) os << "loop.global_ba_iterations must be >= 0; ";
   return os.str();
 }
 
@@ -110,6 +114,48 @@ double LoopCloser::pathLength(KeyFrameId from, KeyFrameId to) const {
     prev = k;
   }
   return len;
+}
+
+double LoopCloser::driftPath(KeyFrameId from, KeyFrameId to) const {
+  // Dijkstra over the keyframes: consecutive ids (the trajectory), covisibility of at least
+  // drift_min_weight shared points and closed loops join keyframes, each as long as the
+  // distance between the two centres (a loop edge: its measured translation).
+  std::vector<KeyFrameId> ids = map_.keyFrameIds();
+  std::sort(ids.begin(), ids.end());
+  std::unordered_map<KeyFrameId, std::vector<std::pair<KeyFrameId, double>>> adj;
+  auto link = [&](KeyFrameId a, KeyFrameId b, double len) {
+    adj[a].emplace_back(b, len);
+    adj[b].emplace_back(a, len);
+  };
+  auto dist = [&](KeyFrameId a, KeyFrameId b) {
+    return (map_.keyFrame(a)->centre() - map_.keyFrame(b)->centre()).norm();
+  };
+  for (size_t i = 1; i < ids.size(); ++i) link(ids[i - 1], ids[i], dist(ids[i - 1], ids[i]));
+  for (KeyFrameId id : ids)
+    for (const auto& [nb, w] : map_.keyFrame(id)->covisibility)
+      if (nb > id && w >= params_.loop.drift_min_weight && map_.keyFrame(nb))
+        link(id, nb, dist(id, nb));
+  for (const LoopEdge& e : loop_edges_)
+    if (map_.keyFrame(e.from) && map_.keyFrame(e.to))
+      link(e.from, e.to, e.T_from_to.translation().norm());
+  std::unordered_map<KeyFrameId, double> best;
+  using Item = std::pair<double, KeyFrameId>;
+  std::priority_queue<Item, std::vector<Item>, std::greater<Item>> queue;
+  best[from] = 0;
+  queue.push({0.0, from});
+  while (!queue.empty()) {
+    const auto [d, id] = queue.top();
+    queue.pop();
+    if (id == to) return d;
+    if (d > best[id]) continue;
+    for (const auto& [nb, len] : adj[id]) {
+      auto it = best.find(nb);
+      if (it != best.end() && it->second <= d + len) continue;
+      best[nb] = d + len;
+      queue.push({d + len, nb});
+    }
+  }
+  return pathLength(from, to);
 }
 
 LoopCloser::Verification LoopCloser::verify(KeyFrameId kf_id, KeyFrameId cand_id) const {
@@ -220,6 +266,7 @@ bool LoopCloser::process(KeyFrameId kf) {
   KeyFrameId accepted = kNoId;
   LoopEvent ev;
   int rejected_geometry = 0, rejected_correction = 0;
+  std::vector<LoopEvent> refused;
   {
     auto lk = map_.lock();
     if (!map_.keyFrame(kf)) return false;
@@ -233,34 +280,37 @@ bool LoopCloser::process(KeyFrameId kf) {
         continue;
       }
       // A true loop corrects the drift accumulated since the candidate; a place that merely
-      // looks the same (a repeated corridor) asks for a jump far beyond it.
+      // looks the same (a repeated corridor) asks for a jump far beyond it. Drift accumulates
+      // along the shortest way through the map, across earlier loops too.
       const KeyFrame* k = map_.keyFrame(kf);
+      const KeyFrame* c = map_.keyFrame(cand);
       const SE3 T_world_new = vc.T_cam_world.inverse();
-      const double dpos = (T_world_new.translation() - k->centre()).norm();
-      const double drot = rotationDeg(k->T_cam_world.inverse(), T_world_new);
-      const double path = pathLength(cand, kf);
-      const bool across = k->segment != map_.keyFrame(cand)->segment;
-      const double extra_m = across ? params_.loop.segment_extra_m : 0.0;
-      const double extra_deg = across ? params_.loop.segment_extra_deg : 0.0;
-      if (dpos > extra_m + std::max(params_.loop.max_correction_m,
-                                    params_.loop.max_correction_ratio * path) ||
-          drot > extra_deg + params_.loop.max_correction_deg) {
+      LoopEvent ec;
+      ec.keyframe = kf;
+      ec.candidate = cand;
+      ec.inliers = static_cast<int>(vc.matches.size());
+      ec.correction_m = (T_world_new.translation() - k->centre()).norm();
+      ec.correction_deg = rotationDeg(k->T_cam_world.inverse(), T_world_new);
+      ec.path_m = pathLength(cand, kf);
+      ec.drift_path_m = driftPath(cand, kf);
+      ec.merged_segments = k->segment != c->segment;
+      ec.t_keyframe_ns = k->t_ns;
+      ec.t_candidate_ns = c->t_ns;
+      ec.T_cand_kf = c->T_cam_world * T_world_new;
+      ec.T_cand_kf_before = c->T_cam_world * k->T_cam_world.inverse();
+      const double extra_m = ec.merged_segments ? params_.loop.segment_extra_m : 0.0;
+      const double extra_deg = ec.merged_segments ? params_.loop.segment_extra_deg : 0.0;
+      if (ec.correction_m >
+              extra_m + std::max(params_.loop.max_correction_m,
+                                 params_.loop.max_correction_ratio * ec.drift_path_m) ||
+          ec.correction_deg > extra_deg + params_.loop.max_correction_deg) {
         ++rejected_correction;
+        refused.push_back(ec);
         continue;
       }
       v = std::move(vc);
       accepted = cand;
-      ev.keyframe = kf;
-      ev.candidate = cand;
-      ev.inliers = static_cast<int>(v.matches.size());
-      ev.correction_m = dpos;
-      ev.correction_deg = drot;
-      ev.path_m = path;
-      ev.merged_segments = across;
-      ev.t_keyframe_ns = k->t_ns;
-      ev.t_candidate_ns = map_.keyFrame(cand)->t_ns;
-      ev.T_cand_kf = map_.keyFrame(cand)->T_cam_world * T_world_new;
-      ev.T_cand_kf_before = map_.keyFrame(cand)->T_cam_world * k->T_cam_world.inverse();
+      ev = ec;
       break;
     }
     if (accepted != kNoId) {
@@ -269,7 +319,10 @@ bool LoopCloser::process(KeyFrameId kf) {
       last_loop_kf_ = kf;
     }
   }
-  if (accepted != kNoId && params_.loop.local_ba)
+  if (accepted != kNoId && params_.loop.global_ba_iterations > 0)
+    globalBundleAdjust(map_, K_, params_.loop.global_ba_iterations, level_sigma2_,
+                       params_.orb.scale_factor);
+  else if (accepted != kNoId && params_.loop.local_ba)
     localBundleAdjust(map_, kf, K_, params_.mapper, level_sigma2_, params_.orb.scale_factor);
   const double ms = msSince(t0);
   std::lock_guard<std::mutex> slk(stats_mutex_);
@@ -277,6 +330,7 @@ bool LoopCloser::process(KeyFrameId kf) {
   stats_.candidates += static_cast<int>(candidates.size());
   stats_.rejected_geometry += rejected_geometry;
   stats_.rejected_correction += rejected_correction;
+  stats_.refused.insert(stats_.refused.end(), refused.begin(), refused.end());
   stats_.detect_ms.push_back(ms);
   if (accepted != kNoId) {
     ev.ms = ms;
@@ -332,12 +386,14 @@ int LoopCloser::closeLoop(KeyFrameId kf_id, KeyFrameId cand_id, const Verificati
     if (a == b || !old_T_cam_world.count(a) || !old_T_cam_world.count(b)) return;
     graph.addEdge({a, b, T_a_b, w});
   };
+  for (KeyFrameId id : ids)
+    if (map_.keyFrame(id)->segment_start) predicted_links_.insert(id);
   for (KeyFrameId id : ids) {
     const KeyFrame* kk = map_.keyFrame(id);
     if (kk->parent != kNoId && old_T_cam_world.count(kk->parent) &&
         added.insert({std::min(id, kk->parent), std::max(id, kk->parent)}).second)
       addEdge(kk->parent, id, relative(kk->parent, id),
-              kk->segment_start ? lp.segment_link_weight : 1.0);
+              predicted_links_.count(id) ? lp.segment_link_weight : 1.0);
     for (const auto& [nb, w] : kk->covisibility)
       if (w >= lp.essential_min_weight && added.insert({std::min(id, nb), std::max(id, nb)}).second)
         addEdge(std::min(id, nb), std::max(id, nb), relative(std::min(id, nb), std::max(id, nb)),
@@ -359,8 +415,13 @@ int LoopCloser::closeLoop(KeyFrameId kf_id, KeyFrameId cand_id, const Verificati
   if (kf_segment != cand_segment) {
     // One segment from now on: the older id stays.
     const int from = std::max(kf_segment, cand_segment), to = std::min(kf_segment, cand_segment);
+    // Its first keyframe is no longer a gauge (BA may move it); its link to its parent
+    // stays a weak, predicted one in later pose graphs (predicted_links_).
     for (KeyFrameId id : ids)
-      if (KeyFrame* kk = map_.keyFrame(id); kk->segment == from) kk->segment = to;
+      if (KeyFrame* kk = map_.keyFrame(id); kk->segment == from) {
+        kk->segment = to;
+        if (lp.release_merged_anchors) kk->segment_start = false;
+      }
   }
   // Points move with the keyframe that made them (or any that sees them).
   for (const auto& [pid, p] : map_.points()) {

@@ -243,6 +243,52 @@ TEST_F(LoopCloserTest, RepeatedPlaceIsRejectedByTheCorrectionCheck) {
   EXPECT_EQ(st.rejected_correction, 1);
 }
 
+// After the loop 36 -> 0 is closed, keyframe 37 (back at keyframe 1's place) is 24 keyframes
+// (8.4 m) from keyframe 13 along the trajectory but only ~4.9 m through the closed loop.
+// Keyframe 13 looks exactly like keyframe 1; with a generous correction bound (50% of the way,
+// any rotation) the trajectory alone would allow its 3.5 m jump, the way through the loop
+// does not. The true revisit (keyframe 1) is still accepted.
+class SecondLoopTest : public LoopCloserTest {
+ protected:
+  bool secondLoop(KeyFrameId candidate, LoopStats* st, double* drift_path) {
+    build();
+    EXPECT_TRUE(closer(0).process(last_));
+    std::vector<PointId> none(ring_.landmarks.size(), kNoId);
+    const KeyFrameId k37 = ring_.addKeyFrame(map_, kLap + 1, &none, false);
+    map_.keyFrame(k37)->parent = last_;
+    SlamParams params;
+    params.loop.max_correction_ratio = 0.5;
+    params.loop.max_correction_deg = 180;
+    LoopCloser lc(map_, params, ring_.K, std::vector<double>(8, 1.0),
+                  std::make_shared<FixedDetector>(k37, candidate));
+    {
+      auto lk = map_.lock();
+      *drift_path = lc.driftPath(candidate, k37);
+    }
+    const bool closed = lc.process(k37);
+    *st = lc.stats();
+    return closed;
+  }
+};
+
+TEST_F(SecondLoopTest, LookAlikeContradictingTheFirstLoopIsRejected) {
+  LoopStats st;
+  double drift_path = 0;
+  EXPECT_FALSE(secondLoop(13, &st, &drift_path));
+  EXPECT_NEAR(drift_path, 14 * 0.349, 0.5);
+  EXPECT_EQ(st.rejected_correction, 1);
+  EXPECT_EQ(st.accepted, 0);
+}
+
+TEST_F(SecondLoopTest, TrueRevisitAfterTheFirstLoopIsAccepted) {
+  LoopStats st;
+  double drift_path = 0;
+  EXPECT_TRUE(secondLoop(1, &st, &drift_path));
+  EXPECT_LT(drift_path, 1.5);  // 37 -> 36 -> (loop) 0 -> 1
+  ASSERT_EQ(st.loops.size(), 1u);
+  EXPECT_LT(st.loops[0].correction_m, 1.0);
+}
+
 TEST_F(LoopCloserTest, LoopBetweenSegmentsMovesTheNewSegmentAndMergesIt) {
   const SE3 jump(SO3::exp(Eigen::Vector3d(0, 0, 40.0 * kPi / 180.0)), Eigen::Vector3d::Zero());
   build(20, jump);

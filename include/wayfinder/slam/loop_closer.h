@@ -10,6 +10,7 @@
 
 #include <memory>
 #include <mutex>
+#include <set>
 #include <utility>
 #include <vector>
 #include <wayfinder/core/se3.h>
@@ -41,6 +42,7 @@ struct LoopEvent {
   double correction_m = 0;       ///< how far the new keyframe moved, m
   double correction_deg = 0;     ///< how far it turned, deg
   double path_m = 0;             ///< path length between candidate and keyframe, m
+  double drift_path_m = 0;       ///< shortest way between them through the map (driftPath), m
   int points_fused = 0;          ///< duplicated points merged or observations added
   bool merged_segments = false;  ///< the loop joined two map segments (the newer was moved)
   TimeNs t_keyframe_ns = 0;      ///< the keyframes' times (to compare with ground truth)
@@ -53,13 +55,14 @@ struct LoopEvent {
 /// Counters of loop closing.
 struct LoopStats {
   int keyframes_checked = 0;
-  int candidates = 0;             ///< consistent candidates from the detector
-  int rejected_geometry = 0;      ///< too few matches or inliers
-  int rejected_correction = 0;    ///< geometry held but the correction was implausibly large
-  int accepted = 0;               ///< loops closed
-  int segments_merged = 0;        ///< of them, loops between two map segments
-  std::vector<LoopEvent> loops;   ///< in order
-  std::vector<double> detect_ms;  ///< per keyframe checked, wall clock
+  int candidates = 0;              ///< consistent candidates from the detector
+  int rejected_geometry = 0;       ///< too few matches or inliers
+  int rejected_correction = 0;     ///< geometry held but the correction was implausibly large
+  int accepted = 0;                ///< loops closed
+  int segments_merged = 0;         ///< of them, loops between two map segments
+  std::vector<LoopEvent> loops;    ///< in order
+  std::vector<LoopEvent> refused;  ///< verified candidates the correction check refused
+  std::vector<double> detect_ms;   ///< per keyframe checked, wall clock
 };
 
 /// Closes loops in the map. Thread-safety: process() runs on one thread (the local mapper's,
@@ -85,6 +88,11 @@ class LoopCloser {
   };
   /// Geometric check of `kf` against `candidate`. Caller holds map.lock().
   Verification verify(KeyFrameId kf, KeyFrameId candidate) const;
+  /// Shortest way from one keyframe to another through the map (along the trajectory, across
+  /// covisibility links and closed loops), m: the path over which drift between them can have
+  /// grown, which bounds the correction a loop between them may ask for. Caller holds
+  /// map.lock().
+  double driftPath(KeyFrameId from, KeyFrameId to) const;
 
  private:
   int closeLoop(KeyFrameId kf, KeyFrameId candidate, const Verification& v);
@@ -101,6 +109,8 @@ class LoopCloser {
     SE3 T_from_to;
   };
   std::vector<LoopEdge> loop_edges_;  ///< closed loops, kept in later pose graphs
+  /// Keyframes that started a segment: their parent link is a predicted motion (weak).
+  std::set<KeyFrameId> predicted_links_;
   KeyFrameId last_loop_kf_ = -1000000;
   mutable std::mutex stats_mutex_;
   LoopStats stats_;

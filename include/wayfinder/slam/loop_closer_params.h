@@ -19,7 +19,10 @@ struct LoopCloserParams {
   int loop_neighbours = 10;             ///< covisible keyframes of the candidate (loop side)
   double search_radius_px = 8.0;        ///< guided search radius at pyramid level 0, px
   double max_correction_m = 1.0;        ///< position correction always accepted, m
-  double max_correction_ratio = 0.15;   ///< ... or this share of the path since the candidate
+  double max_correction_ratio = 0.15;   ///< ... or this share of the shortest way from the
+                                        ///< candidate through the map (trajectory,
+                                        ///< covisibility, earlier loops)
+  int drift_min_weight = 15;            ///< shared points for a covisibility link in that way
   double max_correction_deg = 30.0;     ///< largest accepted rotation correction, deg
   int essential_min_weight = 100;       ///< covisibility edges kept in the pose graph (points)
   double loop_edge_weight = 10.0;       ///< information of a loop edge relative to odometry
@@ -32,6 +35,12 @@ struct LoopCloserParams {
   int pose_graph_iterations = 50;  ///< Levenberg-Marquardt iterations
   int cooldown_keyframes = 5;      ///< keyframes after a closed loop with no detection
   bool local_ba = true;            ///< local BA around the keyframe after closing
+  /// Global BA (every keyframe and point) after closing instead of the local BA, with this
+  /// many iterations (0: local BA only). Runs where the loop closer runs (the mapper's
+  /// thread, or inline in sequential mode); it optimizes with the map unlocked.
+  int global_ba_iterations = 0;
+  /// A loop that merges two segments releases the newer one's first keyframe as a BA anchor.
+  bool release_merged_anchors = false;
   /// Empty when valid; otherwise what is wrong.
   std::string validate() const;
 };
