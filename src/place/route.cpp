@@ -11,6 +11,9 @@
 #include <functional>
 #include <limits>
 #include <opencv2/imgproc.hpp>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 namespace wayfinder::place {
 
@@ -183,7 +186,23 @@ cv::Mat areaDownscale(const cv::Mat& src, cv::Size size) {
     for (int k = 0; k < ty.count[d]; ++k) {
       const uint8_t* in = src.ptr<uint8_t>(ty.first[d] + k);
       const float wk = w[k];
-      for (int x = 0; x < src.cols; ++x) acc[x] += wk * static_cast<float>(in[x]);
+      int x = 0;
+#if defined(__SSE2__)
+      // 16 pixels per step (-O2 leaves the scalar loop unvectorized).
+      const __m128 vw = _mm_set1_ps(wk);
+      const __m128i zero = _mm_setzero_si128();
+      for (; x + 16 <= src.cols; x += 16) {
+        const __m128i b = _mm_loadu_si128(reinterpret_cast<const __m128i*>(in + x));
+        const __m128i lo = _mm_unpacklo_epi8(b, zero), hi = _mm_unpackhi_epi8(b, zero);
+        const __m128i q[4] = {_mm_unpacklo_epi16(lo, zero), _mm_unpackhi_epi16(lo, zero),
+                              _mm_unpacklo_epi16(hi, zero), _mm_unpackhi_epi16(hi, zero)};
+        for (int j = 0; j < 4; ++j) {
+          float* a = acc + x + 4 * j;
+          _mm_storeu_ps(a, _mm_add_ps(_mm_loadu_ps(a), _mm_mul_ps(vw, _mm_cvtepi32_ps(q[j]))));
+        }
+      }
+#endif
+      for (; x < src.cols; ++x) acc[x] += wk * static_cast<float>(in[x]);
     }
     w += ty.count[d];
   }
@@ -301,6 +320,61 @@ std::string ParallaxScanParams::validate() const {
   return "";
 }
 
+namespace {
+
+// One candidate of the parallax scan: the camera turned by (ca, sa) and moved by (lateral,
+// forward); query intrinsics; level scale p; the query's pixel bounds.
+struct RowProjection {
+  float ca, sa, lateral, forward, fx, cx, cy, p, limit_x, limit_y;
+};
+
+// Level coordinates (mx, my) of one row of the recorded view's pixels (rays rx, inverse depths
+// iz, fy * ray y = fry) seen from the candidate camera; false if any leaves the query.
+bool projectRow(const RowProjection& k, const float* rx, const float* iz, float fry, int n,
+                float* mx, float* my) {
+  int u = 0;
+  bool bad = false;
+#if defined(__SSE2__)
+  // Four pixels per step (x86-64 always has SSE2; -O2 does not vectorize the scalar loop).
+  const __m128 ca = _mm_set1_ps(k.ca), sa = _mm_set1_ps(k.sa), fl = _mm_set1_ps(k.lateral);
+  const __m128 ff = _mm_set1_ps(k.forward), fx = _mm_set1_ps(k.fx), cx = _mm_set1_ps(k.cx);
+  const __m128 cy = _mm_set1_ps(k.cy), p = _mm_set1_ps(k.p), vfry = _mm_set1_ps(fry);
+  const __m128 lx = _mm_set1_ps(k.limit_x), ly = _mm_set1_ps(k.limit_y);
+  const __m128 one = _mm_set1_ps(1.0f), half = _mm_set1_ps(0.5f), mhalf = _mm_set1_ps(-0.5f);
+  const __m128 eps = _mm_set1_ps(1e-6f);
+  __m128 badv = _mm_setzero_ps();
+  for (; u + 4 <= n; u += 4) {
+    const __m128 z = _mm_loadu_ps(iz + u);
+    const __m128 X = _mm_sub_ps(_mm_loadu_ps(rx + u), _mm_mul_ps(fl, z));
+    const __m128 Z = _mm_sub_ps(one, _mm_mul_ps(ff, z));
+    const __m128 qx = _mm_add_ps(_mm_mul_ps(ca, X), _mm_mul_ps(sa, Z));
+    const __m128 qz = _mm_sub_ps(_mm_mul_ps(ca, Z), _mm_mul_ps(sa, X));
+    const __m128 iq = _mm_div_ps(one, _mm_max_ps(qz, eps));
+    const __m128 xq = _mm_add_ps(_mm_mul_ps(_mm_mul_ps(fx, qx), iq), cx);
+    const __m128 yq = _mm_add_ps(_mm_mul_ps(vfry, iq), cy);
+    badv = _mm_or_ps(badv, _mm_or_ps(_mm_cmple_ps(qz, eps), _mm_cmplt_ps(xq, mhalf)));
+    badv = _mm_or_ps(badv, _mm_or_ps(_mm_cmpgt_ps(xq, lx), _mm_cmplt_ps(yq, mhalf)));
+    badv = _mm_or_ps(badv, _mm_cmpgt_ps(yq, ly));
+    _mm_storeu_ps(mx + u, _mm_sub_ps(_mm_mul_ps(_mm_add_ps(xq, half), p), half));
+    _mm_storeu_ps(my + u, _mm_sub_ps(_mm_mul_ps(_mm_add_ps(yq, half), p), half));
+  }
+  bad = _mm_movemask_ps(badv) != 0;
+#endif
+  for (; u < n; ++u) {
+    // The pixel's point (divided by its depth) seen from the moved, turned camera.
+    const float X = rx[u] - k.lateral * iz[u], Z = 1.0f - k.forward * iz[u];
+    const float qx = k.ca * X + k.sa * Z, qz = k.ca * Z - k.sa * X;
+    const float iq = 1.0f / std::max(qz, 1e-6f);
+    const float xq = k.fx * qx * iq + k.cx, yq = fry * iq + k.cy;
+    bad = bad || qz <= 1e-6f || xq < -0.5f || xq > k.limit_x || yq < -0.5f || yq > k.limit_y;
+    mx[u] = (xq + 0.5f) * k.p - 0.5f;
+    my[u] = (yq + 0.5f) * k.p - 0.5f;
+  }
+  return !bad;
+}
+
+}  // namespace
+
 ParallaxHeading parallaxHeading(QueryLevels& levels, const RouteGeometry& g, const ViewWarp& w,
                                 const float* place_hog, const float* place_inv_depth,
                                 double yaw0_deg, const ParallaxScanParams& params) {
@@ -337,25 +411,12 @@ ParallaxHeading parallaxHeading(QueryLevels& levels, const RouteGeometry& g, con
     const float fx = static_cast<float>(w.qfx), fy = static_cast<float>(w.qfy);
     const float cx = static_cast<float>(w.qcx), cy = static_cast<float>(w.qcy);
     const float fl = static_cast<float>(lat), ff = static_cast<float>(fwd);
+    const RowProjection rp{ca, sa, fl, ff, fx, cx, cy, p, limit_x, limit_y};
     for (int v = 0; v < oh; ++v) {
-      const float* izr = iz.ptr<float>(v);
-      float* mxr = mx.ptr<float>(v);
-      float* myr = my.ptr<float>(v);
-      const float fry = fy * ry[v];
-      int bad = 0;  // accumulated without branches so that the loop vectorizes
-      for (int u = 0; u < ow; ++u) {
-        // The pixel's point (divided by its depth) seen from the moved, turned camera.
-        const float X = rx[u] - fl * izr[u], Z = 1.0f - ff * izr[u];
-        const float qx = ca * X + sa * Z, qz = -sa * X + ca * Z;
-        const float iq = 1.0f / std::max(qz, 1e-6f);
-        const float xq = fx * qx * iq + cx, yq = fry * iq + cy;
-        bad |= static_cast<int>(qz <= 1e-6f) | static_cast<int>(xq < -0.5f) |
-               static_cast<int>(xq > limit_x) | static_cast<int>(yq < -0.5f) |
-               static_cast<int>(yq > limit_y);
-        mxr[u] = (xq + 0.5f) * p - 0.5f;
-        myr[u] = (yq + 0.5f) * p - 0.5f;
+      if (!projectRow(rp, rx.data(), iz.ptr<float>(v), fy * ry[v], ow, mx.ptr<float>(v),
+                      my.ptr<float>(v))) {
+        return std::numeric_limits<float>::infinity();
       }
-      if (bad) return std::numeric_limits<float>::infinity();
     }
     ++best.candidates;
     std::vector<float> h;
