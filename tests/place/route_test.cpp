@@ -461,3 +461,24 @@ TEST(RouteHeading, QueryLevelsAreAreaAverages) {
   EXPECT_EQ(v.width, levels.at(0).cols);
   EXPECT_EQ(v.height, levels.at(0).rows);
 }
+
+// The speed-model options of the localizer say what is wrong; the default is the start-up
+// phase (a weaker step penalty while the window fills) without the online speed estimate.
+TEST(RouteLocalizerParams, SpeedModelOptionsAreChecked) {
+  RouteLocalizerParams p;
+  EXPECT_EQ(p.validate(), "");
+  EXPECT_LT(p.startup_penalty_scale, 1.0);
+  EXPECT_EQ(p.speed_frames, 0);
+  p.startup_penalty_scale = -0.1;
+  EXPECT_NE(p.validate().find("startup_penalty_scale"), std::string::npos);
+  p = RouteLocalizerParams{};
+  p.speed_min = 2.0;
+  p.speed_max = 1.0;
+  EXPECT_NE(p.validate().find("speed clamp"), std::string::npos);
+  p = RouteLocalizerParams{};
+  p.parallax_seeds = 0;
+  EXPECT_NE(p.validate().find("parallax_seeds"), std::string::npos);
+  p = RouteLocalizerParams{};
+  p.seq.dp.speed = -1.0f;
+  EXPECT_NE(p.validate().find("speed"), std::string::npos);
+}
