@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <cstdlib>
 #include <filesystem>
+#include <wayfinder/core/time.h>
 #include <wayfinder/io/tum_dataset.h>
 #include <wayfinder/slam/dynamic_filter.h>
 #include <wayfinder/vision/orb_extractor.h>
@@ -48,10 +49,13 @@ void BM_DynamicFilter(benchmark::State& state) {
   p.mode = state.range(0) == 0 ? slam::DynamicMode::kGeometry : slam::DynamicMode::kBoth;
   slam::DynamicFeatureFilter filter(p, ds.camera());
   size_t i = 0;
+  std::vector<double> proc;  // process CPU: includes OpenCV's worker threads
   for (auto _ : state) {
     vision::Features f = feats[i % n];
     std::fill(f.dynamic.begin(), f.dynamic.end(), 0);
+    const double c0 = processCpuSeconds();
     filter.flagDynamic(frames[i % n], &f);
+    proc.push_back(1e3 * (processCpuSeconds() - c0));
     ++i;
   }
   std::vector<double> wall, cpu, det, mot;
@@ -61,6 +65,7 @@ void BM_DynamicFilter(benchmark::State& state) {
   }
   state.counters["wall_ms_med"] = med(wall);
   state.counters["cpu_ms_med"] = med(cpu);
+  state.counters["proc_cpu_ms_med"] = med(proc);
   state.counters["detect_cpu_ms_med"] = med(det);
   state.counters["motion_cpu_ms_med"] = med(mot);
 }

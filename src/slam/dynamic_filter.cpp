@@ -74,20 +74,27 @@ cv::Mat appearedInFront(const cv::Mat& depth, const cv::Mat& prev_min, const cv:
   const double fx = K(0, 0), fy = K(1, 1), cx = K(0, 2), cy = K(1, 2);
   const cv::Matx33d Rt = R.t();
   const cv::Vec3d tb = -(Rt * t);
+  // Pp = z Rt (rx, ry, 1) + tb with the ray (rx, ry) of the pixel: per row, Rt (0, ry, 1) is
+  // fixed and each pixel adds rx times Rt's first column.
+  const cv::Vec3d c0(Rt(0, 0), Rt(1, 0), Rt(2, 0));
   for (int y = 0; y < depth.rows; ++y) {
     const float* d = depth.ptr<float>(y);
     uint8_t* o = out.ptr<uint8_t>(y);
+    const double ry = (y - cy) / fy;
+    const cv::Vec3d row(Rt(0, 1) * ry + Rt(0, 2), Rt(1, 1) * ry + Rt(1, 2),
+                        Rt(2, 1) * ry + Rt(2, 2));
     for (int x = 0; x < depth.cols; ++x) {
       const double z = d[x];
       if (!(z > 0)) continue;
-      const cv::Vec3d Pc((x - cx) * z / fx, (y - cy) * z / fy, z);
-      const cv::Vec3d Pp = Rt * Pc + tb;
-      if (Pp[2] <= 0) continue;
-      const int u = static_cast<int>(std::lround(fx * Pp[0] / Pp[2] + cx));
-      const int v = static_cast<int>(std::lround(fy * Pp[1] / Pp[2] + cy));
+      const double rx = (x - cx) / fx;
+      const double pz = z * (row[2] + rx * c0[2]) + tb[2];
+      if (pz <= 0) continue;
+      const double inv = 1.0 / pz;
+      const int u = cvRound(fx * (z * (row[0] + rx * c0[0]) + tb[0]) * inv + cx);
+      const int v = cvRound(fy * (z * (row[1] + rx * c0[1]) + tb[1]) * inv + cy);
       if (u < 0 || v < 0 || u >= prev_min.cols || v >= prev_min.rows) continue;
       const float dp = prev_min.at<float>(v, u);
-      if (dp > 0.f && Pp[2] < dp - std::max(abs_m, rel * dp)) o[x] = 255;
+      if (dp > 0.f && pz < dp - std::max(abs_m, rel * dp)) o[x] = 255;
     }
   }
   return out;
@@ -120,6 +127,7 @@ std::string MotionConsistencyParams::validate() const {
   if (max_corners < 10) return "max_corners must be >= 10";
   if (!(corner_quality > 0 && corner_quality < 1)) return "corner_quality must be in (0, 1)";
   if (lk_window_px < 5 || lk_levels < 0) return "lk_window_px >= 5 and lk_levels >= 0";
+  if (lk_iterations < 1 || !(lk_epsilon_px > 0)) return "lk_iterations >= 1 and lk_epsilon_px > 0";
   if (!(fb_max_px > 0 && ransac_px > 0 && epipolar_px > 0 && reproj_px > 0 && pnp_ransac_px > 0))
     return "pixel thresholds must be > 0";
   if (!(depth_rel > 0 && depth_abs_m >= 0)) return "depth_rel > 0 and depth_abs_m >= 0";
@@ -166,17 +174,25 @@ MotionResult MotionConsistency::update(const cv::Mat& grey_full, const cv::Mat& 
   if (prev_grey_.empty() || prev_grey_.size() != grey.size()) {
     prev_grey_ = grey.clone();
     prev_depth_ = depth.clone();
+    prev_pyr_.clear();
     return r;
   }
   std::vector<cv::Point2f> p0, p1, pb;
   cv::goodFeaturesToTrack(prev_grey_, p0, p_.max_corners, p_.corner_quality,
                           std::max(2.0, p_.corner_min_distance_px * s));
-  if (p0.size() >= 8) {
+  const bool lk_ran = p0.size() >= 8;
+  if (lk_ran) {
     std::vector<uint8_t> st1, st2;
     std::vector<float> err;
     const cv::Size win(p_.lk_window_px, p_.lk_window_px);
-    cv::calcOpticalFlowPyrLK(prev_grey_, grey, p0, p1, st1, err, win, p_.lk_levels);
-    cv::calcOpticalFlowPyrLK(grey, prev_grey_, p1, pb, st2, err, win, p_.lk_levels);
+    // One pyramid (with derivatives) per frame, kept for the next: the forward and backward
+    // passes and the next frame's forward pass share it.
+    cv::buildOpticalFlowPyramid(grey, cur_pyr_, win, p_.lk_levels);
+    if (prev_pyr_.empty()) cv::buildOpticalFlowPyramid(prev_grey_, prev_pyr_, win, p_.lk_levels);
+    const cv::TermCriteria crit(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, p_.lk_iterations,
+                                p_.lk_epsilon_px);
+    cv::calcOpticalFlowPyrLK(prev_pyr_, cur_pyr_, p0, p1, st1, err, win, p_.lk_levels, crit);
+    cv::calcOpticalFlowPyrLK(cur_pyr_, prev_pyr_, p1, pb, st2, err, win, p_.lk_levels, crit);
     std::vector<cv::Point2f> a, b;  // previous / current, work pixels
     for (size_t i = 0; i < p0.size(); ++i) {
       if (!st1[i] || !st2[i] || cv::norm(pb[i] - p0[i]) > p_.fb_max_px * s) continue;
@@ -220,7 +236,7 @@ MotionResult MotionConsistency::update(const cv::Mat& grey_full, const cv::Mat& 
         std::vector<int> pin;
         if (cv::solvePnPRansac(X, u, K, cv::noArray(), rvec, tvec, false, 100,
                                static_cast<float>(p_.pnp_ransac_px), 0.99, pin,
-                               cv::SOLVEPNP_EPNP) &&
+                               cv::SOLVEPNP_AP3P) &&
             static_cast<int>(pin.size()) >= p_.min_static_points) {
           std::vector<cv::Point3f> Xi;
           std::vector<cv::Point2f> ui;
@@ -485,6 +501,11 @@ MotionResult MotionConsistency::update(const cv::Mat& grey_full, const cv::Mat& 
   }
   prev_grey_ = grey.clone();
   prev_depth_ = depth.clone();
+  if (lk_ran) {
+    std::swap(prev_pyr_, cur_pyr_);  // cur_pyr_'s buffers are reused by the next frame
+  } else {
+    prev_pyr_.clear();
+  }
   return r;
 }
 

@@ -54,10 +54,14 @@ void refinePersonMask(const cv::Mat& depth_m, const PinholeCamera& camera,
   if (static_cast<int>(vals.size()) < p.min_mask_pixels / 4 + 1) return;
   // The nearest large mode, not the plain median: the background shows through the core
   // between arms; take the median of the nearer half when the spread is large.
-  std::sort(vals.begin(), vals.end());
-  double person_depth = vals[vals.size() / 2];
-  if (vals[vals.size() * 3 / 4] - vals[vals.size() / 4] > 2 * p.depth_tolerance_m)
-    person_depth = vals[vals.size() / 4];
+  // The quartiles and the median by selection (a box core holds up to ~10^4 readings).
+  const auto q1 = vals.begin() + vals.size() / 4, q2 = vals.begin() + vals.size() / 2,
+             q3 = vals.begin() + vals.size() * 3 / 4;
+  std::nth_element(vals.begin(), q2, vals.end());
+  std::nth_element(vals.begin(), q1, q2);
+  std::nth_element(q2, q3, vals.end());
+  double person_depth = *q2;
+  if (*q3 - *q1 > 2 * p.depth_tolerance_m) person_depth = *q1;
 
   cv::Mat band(roi.size(), CV_8U);
   for (int r = 0; r < roi.rows; ++r) {

@@ -264,5 +264,24 @@ TEST(MotionConsistency, AppearedSurfaceMarksMovingObjectNotStaticOne) {
   }
 }
 
+TEST(MotionConsistency, KeptPyramidTracksLikeAFreshOne) {
+  // The LK pyramid of each frame is kept for the next one: a checker with history must track
+  // exactly the points a fresh checker finds on the same pair of frames.
+  const Pair p = makePair(true);
+  MotionConsistency with_history(MotionConsistencyParams{}, camera());
+  with_history.update(p.grey1, p.depth1);
+  with_history.update(p.grey0, p.depth0);
+  const MotionResult a = with_history.update(p.grey1, p.depth1);
+  MotionConsistency fresh(MotionConsistencyParams{}, camera());
+  fresh.update(p.grey0, p.depth0);
+  const MotionResult b = fresh.update(p.grey1, p.depth1);
+  ASSERT_GE(b.points.size(), 100u);
+  ASSERT_EQ(a.points.size(), b.points.size());
+  for (size_t i = 0; i < a.points.size(); ++i) {
+    EXPECT_FLOAT_EQ(a.points[i].x, b.points[i].x) << i;
+    EXPECT_FLOAT_EQ(a.points[i].y, b.points[i].y) << i;
+  }
+}
+
 }  // namespace
 }  // namespace wayfinder::slam

@@ -33,8 +33,10 @@ struct MotionConsistencyParams {
   int max_corners = 300;             ///< Shi-Tomasi corners tracked per frame
   double corner_quality = 0.005;     ///< goodFeaturesToTrack quality level
   int corner_min_distance_px = 12;   ///< minimum corner spacing, px
-  int lk_window_px = 15;             ///< LK window side, px
+  int lk_window_px = 11;             ///< LK window side, px
   int lk_levels = 3;                 ///< LK pyramid levels above the base
+  int lk_iterations = 10;            ///< LK iterations per level at most ...
+  double lk_epsilon_px = 0.03;       ///< ... or until the update is smaller than this, px
   double fb_max_px = 1.0;            ///< forward-backward LK error above this: track dropped, px
   double ransac_px = 1.0;            ///< RANSAC inlier threshold for F, px
   double epipolar_px = 1.5;          ///< distance to the epipolar line above this: moving, px
