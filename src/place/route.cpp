@@ -225,7 +225,7 @@ cv::Mat areaDownscale(const cv::Mat& src, cv::Size size) {
 }  // namespace
 
 QueryLevels::QueryLevels(const cv::Mat& image, const ViewWarp& warp)
-    : grey_(toGrey(image)), pre_scale_(warp.pre_scale), levels_(5), votes_(5) {
+    : grey_(toGrey(image)), pre_scale_(warp.pre_scale), levels_(5), votes_(5), rows_(5) {
   WF_ASSERT(image.cols == warp.query_width && image.rows == warp.query_height,
             "view warp was made for another image size");
 }
@@ -252,10 +252,51 @@ const cv::Mat& QueryLevels::at(int l) {
 }
 
 const vision::HogGradients& QueryLevels::votes(int l, const vision::HogParams& hog) {
+  return votes(l, hog, 0, std::numeric_limits<int>::max());
+}
+
+const vision::HogGradients& QueryLevels::votes(int l, const vision::HogParams& hog, int y0,
+                                               int y1) {
   WF_ASSERT(l >= 0 && l < static_cast<int>(votes_.size()), "query level out of range");
-  if (votes_[l].width == 0) votes_[l] = vision::computeHogGradients(at(l), hog);
-  WF_ASSERT(votes_[l].bins == hog.bins, "query votes were taken with other bins");
-  return votes_[l];
+  const cv::Mat& im = at(l);
+  vision::HogGradients& v = votes_[l];
+  if (v.width == 0) {
+    const size_t n = static_cast<size_t>(im.cols) * im.rows;
+    v.width = im.cols;
+    v.height = im.rows;
+    v.bins = hog.bins;
+    v.b0.assign(n, 0);
+    v.b1.assign(n, 0);
+    v.w0.assign(n, 0.0f);
+    v.w1.assign(n, 0.0f);
+    rows_[l] = {0, 0};
+  }
+  WF_ASSERT(v.bins == hog.bins, "query votes were taken with other bins");
+  y0 = std::clamp(y0, 0, im.rows - 1);
+  y1 = std::clamp(y1, y0, im.rows - 1) + 1;
+  // Rows [a, b) from the level's rows [a - 1, b + 1) (their vertical neighbours), so that they
+  // equal the votes of the whole level.
+  auto compute = [&](int a, int b) {
+    if (a >= b) return;
+    const int s0 = std::max(a - 1, 0), s1 = std::min(b + 1, im.rows);
+    const vision::HogGradients part = vision::computeHogGradients(im.rowRange(s0, s1), hog);
+    const size_t off = static_cast<size_t>(a - s0) * im.cols;
+    const size_t dst = static_cast<size_t>(a) * im.cols, n = static_cast<size_t>(b - a) * im.cols;
+    std::copy_n(part.b0.begin() + off, n, v.b0.begin() + dst);
+    std::copy_n(part.b1.begin() + off, n, v.b1.begin() + dst);
+    std::copy_n(part.w0.begin() + off, n, v.w0.begin() + dst);
+    std::copy_n(part.w1.begin() + off, n, v.w1.begin() + dst);
+  };
+  auto& [lo, hi] = rows_[l];
+  if (lo == hi) {
+    compute(y0, y1);
+    lo = y0, hi = y1;
+  } else {
+    compute(y0, lo);
+    compute(hi, y1);
+    lo = std::min(lo, y0), hi = std::max(hi, y1);
+  }
+  return v;
 }
 
 namespace {
@@ -330,10 +371,12 @@ struct RowProjection {
 
 // Level coordinates (mx, my) of one row of the recorded view's pixels (rays rx, inverse depths
 // iz, fy * ray y = fry) seen from the candidate camera; false if any leaves the query.
+// *my_lo / *my_hi are lowered / raised to the row's smallest / largest my.
 bool projectRow(const RowProjection& k, const float* rx, const float* iz, float fry, int n,
-                float* mx, float* my) {
+                float* mx, float* my, float* my_lo, float* my_hi) {
   int u = 0;
   bool bad = false;
+  float lo = *my_lo, hi = *my_hi;
 #if defined(__SSE2__)
   // Four pixels per step (x86-64 always has SSE2; -O2 does not vectorize the scalar loop).
   const __m128 ca = _mm_set1_ps(k.ca), sa = _mm_set1_ps(k.sa), fl = _mm_set1_ps(k.lateral);
@@ -343,6 +386,7 @@ bool projectRow(const RowProjection& k, const float* rx, const float* iz, float 
   const __m128 one = _mm_set1_ps(1.0f), half = _mm_set1_ps(0.5f), mhalf = _mm_set1_ps(-0.5f);
   const __m128 eps = _mm_set1_ps(1e-6f);
   __m128 badv = _mm_setzero_ps();
+  __m128 vlo = _mm_set1_ps(lo), vhi = _mm_set1_ps(hi);
   for (; u + 4 <= n; u += 4) {
     const __m128 z = _mm_loadu_ps(iz + u);
     const __m128 X = _mm_sub_ps(_mm_loadu_ps(rx + u), _mm_mul_ps(fl, z));
@@ -356,9 +400,16 @@ bool projectRow(const RowProjection& k, const float* rx, const float* iz, float 
     badv = _mm_or_ps(badv, _mm_or_ps(_mm_cmpgt_ps(xq, lx), _mm_cmplt_ps(yq, mhalf)));
     badv = _mm_or_ps(badv, _mm_cmpgt_ps(yq, ly));
     _mm_storeu_ps(mx + u, _mm_sub_ps(_mm_mul_ps(_mm_add_ps(xq, half), p), half));
-    _mm_storeu_ps(my + u, _mm_sub_ps(_mm_mul_ps(_mm_add_ps(yq, half), p), half));
+    const __m128 yl = _mm_sub_ps(_mm_mul_ps(_mm_add_ps(yq, half), p), half);
+    _mm_storeu_ps(my + u, yl);
+    vlo = _mm_min_ps(vlo, yl);
+    vhi = _mm_max_ps(vhi, yl);
   }
   bad = _mm_movemask_ps(badv) != 0;
+  float l4[4], h4[4];
+  _mm_storeu_ps(l4, vlo);
+  _mm_storeu_ps(h4, vhi);
+  for (int j = 0; j < 4; ++j) lo = std::min(lo, l4[j]), hi = std::max(hi, h4[j]);
 #endif
   for (; u < n; ++u) {
     // The pixel's point (divided by its depth) seen from the moved, turned camera.
@@ -369,7 +420,11 @@ bool projectRow(const RowProjection& k, const float* rx, const float* iz, float 
     bad = bad || qz <= 1e-6f || xq < -0.5f || xq > k.limit_x || yq < -0.5f || yq > k.limit_y;
     mx[u] = (xq + 0.5f) * k.p - 0.5f;
     my[u] = (yq + 0.5f) * k.p - 0.5f;
+    lo = std::min(lo, my[u]);
+    hi = std::max(hi, my[u]);
   }
+  *my_lo = lo;
+  *my_hi = hi;
   return !bad;
 }
 
@@ -412,9 +467,10 @@ ParallaxHeading parallaxHeading(QueryLevels& levels, const RouteGeometry& g, con
     const float cx = static_cast<float>(w.qcx), cy = static_cast<float>(w.qcy);
     const float fl = static_cast<float>(lat), ff = static_cast<float>(fwd);
     const RowProjection rp{ca, sa, fl, ff, fx, cx, cy, p, limit_x, limit_y};
+    float my_lo = std::numeric_limits<float>::infinity(), my_hi = -my_lo;
     for (int v = 0; v < oh; ++v) {
       if (!projectRow(rp, rx.data(), iz.ptr<float>(v), fy * ry[v], ow, mx.ptr<float>(v),
-                      my.ptr<float>(v))) {
+                      my.ptr<float>(v), &my_lo, &my_hi)) {
         return std::numeric_limits<float>::infinity();
       }
     }
@@ -423,7 +479,9 @@ ParallaxHeading parallaxHeading(QueryLevels& levels, const RouteGeometry& g, con
     if (params.sampled_votes) {
       // The level's votes at each view pixel's nearest level pixel, into the view's cells
       // (the view's padding columns are not part of any cell).
-      const vision::HogGradients& lv = levels.votes(level, g.hog);
+      // Votes only of the level rows the candidate reaches (its nearest rows).
+      const vision::HogGradients& lv = levels.votes(level, g.hog, static_cast<int>(my_lo + 0.5f),
+                                                    static_cast<int>(my_hi + 0.5f));
       const int lw = lv.width, lh = lv.height;
       hist.assign(static_cast<size_t>(cell_rows) * cell_cols * nb, 0.0f);
       for (int v = 0; v < cell_rows * cs; ++v) {

@@ -12,6 +12,7 @@
 #include <opencv2/core/mat.hpp>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace wayfinder::place {
@@ -92,12 +93,16 @@ class QueryLevels {
   /// first asked for (the parallax scan samples them instead of taking each candidate's
   /// gradients).
   const vision::HogGradients& votes(int l, const vision::HogParams& hog);
+  /// The same, with (at least) the rows y0..y1 (clamped to the level) computed; other rows
+  /// may still be zero votes.
+  const vision::HogGradients& votes(int l, const vision::HogParams& hog, int y0, int y1);
 
  private:
   cv::Mat grey_;
   double pre_scale_;
   std::vector<cv::Mat> levels_;
   std::vector<vision::HogGradients> votes_;
+  std::vector<std::pair<int, int>> rows_;  // per level: rows [first, second) of votes_ computed
 };
 /// Maps for `yaw_deg` offsets of a query camera (intrinsics scaled to width x height) into
 /// the route's HOG view (`thumb` false; one extra column each side for the gradients) or
