@@ -288,6 +288,9 @@ const vision::HogGradients& QueryLevels::votes(int l, const vision::HogParams& h
     std::copy_n(part.w1.begin() + off, n, v.w1.begin() + dst);
   };
   auto& [lo, hi] = rows_[l];
+  // Grow by at least 16 rows at a time: each computation has a fixed cost.
+  if (y0 < lo || lo == hi) y0 = std::max(0, std::min(y0, (lo == hi ? y0 : lo) - 16));
+  if (y1 > hi || lo == hi) y1 = std::min(im.rows, std::max(y1, (lo == hi ? y1 : hi) + 16));
   if (lo == hi) {
     compute(y0, y1);
     lo = y0, hi = y1;
