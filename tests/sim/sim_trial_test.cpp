@@ -70,7 +70,9 @@ TEST(Walker, DoesNotFreezeBetweenABenchAndAWall) {
 TEST(Trial, GroundTruthBatchMostlyArrives) {
   // Guidance and walker alone (true pose): 5 random trials per building with people, 20 in
   // all. Before the lead-timed cues, heading corrections, indoor off-route threshold and
-  // predictive arrival 5 of these 20 arrived (17 after); now at least 16 must (issue target: 95 %).
+  // predictive arrival 5 of these 20 arrived (17 after); with the turn to a destination
+  // passed wide and turn words from the user's heading 20 do; at least 19 must (issue
+  // target: 95 %).
   int ok = 0;
   std::string failed;
   for (const char* b : {"office", "library", "station", "corridor_repetitive"}) {
@@ -89,7 +91,7 @@ TEST(Trial, GroundTruthBatchMostlyArrives) {
       if (!r.success) failed += nlohmann::json(ws::toJson(r)).dump() + "\n";
     }
   }
-  EXPECT_GE(ok, 16) << failed;
+  EXPECT_GE(ok, 19) << failed;
 }
 
 TEST(Walker, StaysInsideWalls) {
