@@ -120,6 +120,10 @@ std::vector<Hazard> course() {
        [](test::Scene* s) {
          s->zones.push_back({8.0, 0.10});
        }},
+      {"step up 0.15 m (obstacle course)", K::kStepUp, 8.0, false,
+       [](test::Scene* s) {
+         s->zones.push_back({8.0, 0.15});
+       }},
       {"standing person, 0.2 m right", K::kPerson, 8.0, true,
        [](test::Scene* s) {
          s->cylinders.push_back({{0.2, 8.15}, 0.22, 0.0, 1.75});
