@@ -369,6 +369,10 @@ void addCommand_slam(CLI::App& app) {
   cmd->add_option("--ba-window", o->tuning.mapper.ba_window,
                   "covisible keyframes optimized in local BA")
       ->capture_default_str();
+  cmd->add_option("--sync-keyframes", o->tuning.tracker.sync_keyframes,
+                  "threaded mode: tracking waits for mapping while a map segment has at most "
+                  "this many keyframes (0: never)")
+      ->capture_default_str();
   cmd->add_option("--close-depth", o->tuning.tracker.close_depth_m,
                   "points nearer than this are trusted for keyframe decisions, m")
       ->capture_default_str();

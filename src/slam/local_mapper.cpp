@@ -50,14 +50,26 @@ void LocalMapper::run() {
   KeyFrameId kf;
   while (queue_.pop(&kf)) {
     process(kf);
-    busy_.fetch_sub(1);
+    {
+      std::lock_guard<std::mutex> lk(idle_mutex_);
+      busy_.fetch_sub(1);
+    }
+    idle_cv_.notify_all();
   }
+}
+
+void LocalMapper::waitIdle() {
+  std::unique_lock<std::mutex> lk(idle_mutex_);
+  idle_cv_.wait(lk, [this] { return busy_.load() == 0 || !thread_.joinable(); });
 }
 
 void LocalMapper::enqueue(KeyFrameId kf) {
   if (params_.threaded && thread_.joinable()) {
     busy_.fetch_add(1);
-    if (!queue_.push(kf)) busy_.fetch_sub(1);
+    if (!queue_.push(kf)) {
+      std::lock_guard<std::mutex> lk(idle_mutex_);
+      busy_.fetch_sub(1);
+    }
   } else {
     process(kf);
   }

@@ -25,6 +25,7 @@ std::string TrackerParams::validate() const {
   if (reloc_probation_frames < 0) os << "tracker.reloc_probation_frames must be >= 0; ";
   if (!(close_depth_m > 0)) os << "tracker.close_depth_m must be > 0; ";
   if (keyframe_max_frames < 1) os << "tracker.keyframe_max_frames must be >= 1; ";
+  if (sync_keyframes < 0) os << "tracker.sync_keyframes must be >= 0; ";
   if (!(keyframe_ref_ratio > 0 && keyframe_ref_ratio <= 1))
     os << "tracker.keyframe_ref_ratio must be in (0, 1]; ";
   if (reinit_after_frames < 1) os << "tracker.reinit_after_frames must be >= 1; ";

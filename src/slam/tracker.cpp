@@ -94,11 +94,11 @@ FrameResult Tracker::track(const FrameInput& in) {
     if (depthFeatures(f) >= params_.tracker.min_init_points) {
       const auto t0 = Clock::now();
       const KeyFrameId kf = mapper_.insertKeyFrame(&f);
-      mapper_.enqueue(kf);
-      r.keyframe_ms = msSince(t0);
       f.ref_kf = ref_kf_ = kf;
       last_kf_index_ = f.index;
       segment_keyframes_ = 1;
+      enqueueKeyFrame(kf);
+      r.keyframe_ms = msSince(t0);
       r.tracked = r.keyframe = true;
       r.inliers = f.numInliers();
       setState(TrackingState::kOk, f,
@@ -158,7 +158,7 @@ FrameResult Tracker::track(const FrameInput& in) {
         f.ref_kf = ref_kf_ = kf;
         last_kf_index_ = f.index;
         ++segment_keyframes_;
-        mapper_.enqueue(kf);
+        enqueueKeyFrame(kf);
         r.keyframe = true;
         r.keyframe_ms = msSince(tk);
       }
@@ -188,6 +188,11 @@ FrameResult Tracker::track(const FrameInput& in) {
   r.total_ms = msSince(t_start);
   r.total_cpu_ms = (1e3 * threadCpuSeconds()) - cpu_start;
   return r;
+}
+
+void Tracker::enqueueKeyFrame(KeyFrameId kf) {
+  mapper_.enqueue(kf);
+  if (segment_keyframes_ <= params_.tracker.sync_keyframes) mapper_.waitIdle();
 }
 
 int Tracker::depthFeatures(const Frame& f) const {
@@ -232,7 +237,7 @@ void Tracker::handleLoss(Frame* f, FrameResult* r, bool was_lost, const std::str
   f->ref_kf = ref_kf_ = kf;
   last_kf_index_ = f->index;
   segment_keyframes_ = 1;
-  mapper_.enqueue(kf);
+  enqueueKeyFrame(kf);
   r->keyframe_ms = msSince(t0);
   r->keyframe = r->reinit = true;
   r->inliers = f->numInliers();

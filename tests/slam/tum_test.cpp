@@ -47,6 +47,30 @@ TEST(TumClip, TracksEveryFrameWithCentimetreAccuracy) {
   EXPECT_GT(run.stats.frames_refined, 120);  // every tracked non-keyframe frame, nearly
 }
 
+// While the map is young (sync_keyframes, 8 by default) tracking waits for each keyframe's
+// mapping, so a threaded run's first keyframes are the sequential run's, pose for pose: the
+// clip's first 45 frames make 8 keyframes (0, 1, 2, 4, 7, 12, 25, 41).
+TEST(TumClip, ThreadedRunMapsItsYoungMapLikeTheSequentialRun) {
+  WF_REQUIRE_DATA("tum_fr3_sitting_static_short");
+  const auto ds = io::TumDataset::open(data_path);
+  slam::RunOptions o;
+  o.progress = false;
+  o.max_frames = 45;
+  slam::SlamParams p;
+  const auto sequential = slam::runSlam(ds, p, o);
+  p.threaded = true;
+  const auto threaded = slam::runSlam(ds, p, o);
+  EXPECT_EQ(threaded.stats.keyframes_made, 8);
+  ASSERT_EQ(threaded.stats.keyframes_made, sequential.stats.keyframes_made);
+  ASSERT_EQ(threaded.trajectory.size(), sequential.trajectory.size());
+  for (size_t i = 0; i < threaded.trajectory.size(); ++i)
+    EXPECT_LT((threaded.trajectory[i].T_world_body.matrix() -
+               sequential.trajectory[i].T_world_body.matrix())
+                  .norm(),
+              1e-9)
+        << i;
+}
+
 TEST(TumClip, RefiningFramesAgainstTheFinalMapKeepsKeyFramesAndAccuracy) {
   WF_REQUIRE_DATA("tum_fr3_sitting_static_short");
   const auto ds = io::TumDataset::open(data_path);

@@ -4,6 +4,7 @@
 /// called sequentially (deterministic mode).
 
 #include <atomic>
+#include <condition_variable>
 #include <functional>
 #include <mutex>
 #include <thread>
@@ -54,6 +55,8 @@ class LocalMapper {
   void shutdown();
   /// True when nothing is queued or running.
   bool idle() const;
+  /// Blocks until idle() (returns at once in sequential mode or after shutdown()).
+  void waitIdle();
   MapperStats stats() const;
 
   /// All work for one keyframe (culling, triangulation, fusion, BA, keyframe culling), then
@@ -77,6 +80,8 @@ class LocalMapper {
   BoundedQueue<KeyFrameId> queue_;
   std::thread thread_;
   std::atomic<int> busy_{0};
+  std::mutex idle_mutex_;
+  std::condition_variable idle_cv_;                            ///< notified when busy_ drops
   std::vector<std::pair<PointId, KeyFrameId>> recent_points_;  ///< mapper thread only
   mutable std::mutex stats_mutex_;
   MapperStats stats_;

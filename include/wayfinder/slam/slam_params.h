@@ -33,6 +33,12 @@ struct TrackerParams {
   double keyframe_ref_ratio = 0.75;   ///< new keyframe when inliers < ratio * reference's points
   int keyframe_close_tracked = 100;   ///< ... or fewer tracked close points than this
   int keyframe_close_untracked = 70;  ///< ... while this many close ones are untracked
+  /// Threaded mode: while a map segment has at most this many keyframes, tracking waits for
+  /// each keyframe's mapping (culling, triangulation, fusion, local BA) before the next
+  /// frame, as in sequential mode. A young map is too thin to track against before its newest
+  /// keyframe is mapped, and the timing of that race otherwise reshapes the whole map (TUM
+  /// clip, threaded: ATE 0.0077-0.0103 m over runs with 0, 0.0091-0.0095 with 6). 0: never.
+  int sync_keyframes = 8;
   /// Re-initialization after a loss in unmapped space: when relocalization has failed on
   /// reinit_after_frames lost frames with at least min_reinit_points non-dynamic keypoints
   /// with depth, or for reinit_after_s seconds since the first of them (whichever comes

@@ -74,6 +74,8 @@ class Tracker {
   int optimizeAndDiscard(Frame* f);
   bool needKeyFrame(const Frame& f) const;
   int depthFeatures(const Frame& f) const;
+  /// Hands a new keyframe to the mapper; waits for its mapping while the segment is young.
+  void enqueueKeyFrame(KeyFrameId kf);
   /// At a loss: the motion model for the lost frames from the recent tracked poses.
   void startPrediction();
   /// Lost frame: predicted pose; after the relocalization window, a new segment.
