@@ -105,6 +105,10 @@ std::string InstructionParams::validate() const {
     return "bad heading-correction settings";
   if (!(arrive_radius_m >= arrive_pass_m && arrive_pass_m >= arrive_m && standing_mps >= 0))
     return "need arrive_m <= arrive_pass_m <= arrive_radius_m and standing_mps >= 0";
+  if (!(arrive_ahead_m >= 0 && gait_accel_mps2 >= 0))
+    return "arrive_ahead_m and gait_accel_mps2 must be >= 0";
+  if (!(home_m >= home_min_m && home_min_m >= 0 && home_miss_m > 0 && home_deg > 0))
+    return "need 0 <= home_min_m <= home_m, home_miss_m > 0 and home_deg > 0";
   if (!(approach_m > 0 && approach_settle_s >= 0 && approach_max_turn_deg_s > 0))
     return "need approach_m > 0, approach_settle_s >= 0 and approach_max_turn_deg_s > 0";
   if (!(pass_m >= 0 && leg_merge_m >= 0)) return "pass_m and leg_merge_m must be >= 0";
@@ -205,6 +209,14 @@ double InstructionEngine::leadDistance(double cap_m) const {
   return std::min(cap_m, std::max(p_.min_now_m, speed_ * p_.lead_s));
 }
 
+double InstructionEngine::stopTravel() const {
+  const double T = p_.lead_s, v0 = speed_, a = p_.gait_accel_mps2;
+  if (v0 <= p_.standing_mps || v0 >= cruise_ || a <= 0) return v0 * T;
+  const double tr = (cruise_ - v0) / a;  // time to be back at the walking speed
+  if (tr >= T) return v0 * T + 0.5 * a * T * T;
+  return v0 * tr + 0.5 * a * tr * tr + cruise_ * (T - tr);
+}
+
 void InstructionEngine::trackSpeed(const PlanPose& pose, TimeNs t) {
   constexpr double kTauS = 0.5, kMaxMps = 2.5;  // a jump of the estimate is not walking
   if (last_pose_ && t > last_pose_t_ && last_pose_->floor == pose.floor) {
@@ -213,6 +225,13 @@ void InstructionEngine::trackSpeed(const PlanPose& pose, TimeNs t) {
     const double w = std::abs(wrapAngle(pose.yaw - last_pose_->yaw)) / dt;
     speed_ += (1.0 - std::exp(-dt / kTauS)) * (v - speed_);
     yaw_rate_ += (1.0 - std::exp(-dt / kTauS)) * (w - yaw_rate_);
+    // The walking speed: follows a faster pace within a second, a slower one only slowly, and
+    // not while standing.
+    constexpr double kUpS = 1.0, kDownS = 10.0;
+    if (speed_ > cruise_)
+      cruise_ += (1.0 - std::exp(-dt / kUpS)) * (speed_ - cruise_);
+    else if (speed_ > p_.standing_mps)
+      cruise_ += (1.0 - std::exp(-dt / kDownS)) * (speed_ - cruise_);
   }
   last_pose_ = pose;
   last_pose_t_ = t;
@@ -310,8 +329,15 @@ void InstructionEngine::submit(Candidate c, TimeNs t, std::vector<GuidanceEvent>
   const bool due_now = c.event.kind == EventKind::kTurnNow ||
                        c.event.kind == EventKind::kFloorChange ||
                        c.event.kind == EventKind::kArrived;
-  if (due_now && t < busy_until_ && last_spoken_ && last_spoken_->priority < kPriorityUrgent &&
-      (!pending_ || pending_->event.priority < kPriorityUrgent)) {
+  // The arrival also cuts off an off-route or other route message: the user is there now.
+  const bool arrival = c.event.kind == EventKind::kArrived;
+  auto yields = [&](const GuidanceEvent& e) {
+    return e.priority < kPriorityUrgent ||
+           (arrival && e.kind != EventKind::kHazard && e.kind != EventKind::kArrived &&
+            e.kind != EventKind::kTurnNow);
+  };
+  if (due_now && t < busy_until_ && last_spoken_ && yields(*last_spoken_) &&
+      (!pending_ || yields(pending_->event))) {
     if (pending_) onDropped(*pending_);
     pending_.reset();
     c.event.interrupt = true;
@@ -524,8 +550,13 @@ std::vector<GuidanceEvent> InstructionEngine::update(const PlanPose& pose, TimeN
   // Inside a room the route does not use (through a side door): off route at once.
   const RouteArea* foreign = route_.foreignAreaAt(pose);
 
-  // Off route: declare, then ask for a new route; nothing else is said meanwhile.
-  if (foreign || lateral > p_.off_route_m || (off_route_ && lateral > p_.back_on_route_m)) {
+  // Off route: declare, then ask for a new route; nothing else is said meanwhile. Close to
+  // the destination on its leg the off-route state ends early: the last metres are guided
+  // to the point itself (homing, the approach turn, the arrival).
+  const bool near_goal = decisions_[next_].type == Decision::kDestination &&
+                         (pose.p - route_.waypoints.back().p).norm() <= p_.approach_m;
+  if (foreign || lateral > p_.off_route_m ||
+      (off_route_ && lateral > p_.back_on_route_m && !near_goal)) {
     const bool repeat_ok =
         !last_off_route_t_ || nsToSeconds(t - *last_off_route_t_) >= p_.off_route_repeat_s;
     if ((foreign || lateral > p_.off_route_m) && (!off_route_ || repeat_ok)) {
@@ -602,12 +633,24 @@ void InstructionEngine::guideOnRoute(const PlanPose& pose, const RouteProjection
 
   // Heading correction on a leg: the user walks away from the route point ahead (veer, an
   // over-rotated turn, a wall followed the wrong way). Not near the next turn or the end,
-  // and not before the last instruction has been carried out.
-  if (d.s - s_ > std::max(1.0, now_m + 0.5) && speed_ > 0.2 &&
+  // and not before the last instruction has been carried out. On the last metres of a
+  // straight last leg (homing) the aim is the destination itself: a user whose line would
+  // pass it wide (drifted to the far side of a corridor) is turned to it before the end,
+  // where only a turn on the spot would be left.
+  const Eigen::Vector2d goal = route_.waypoints.back().p;
+  const double goal_dist = (pose.p - goal).norm();
+  const bool homing = d.type == Decision::kDestination && goal_dist <= p_.home_m &&
+                      goal_dist >= p_.home_min_m && d.s - s_ <= goal_dist + 0.2;
+  if ((homing || d.s - s_ > std::max(1.0, now_m + 0.5)) && speed_ > 0.2 &&
       (!last_action_t_ || nsToSeconds(t - *last_action_t_) >= p_.correct_settle_s)) {
-    const Eigen::Vector2d target = route_.pointAt(std::min(s_ + p_.pursuit_m, d.s));
+    const Eigen::Vector2d target = homing ? goal : route_.pointAt(std::min(s_ + p_.pursuit_m, d.s));
     const double err = wrapAngle(headingTo(pose.p, target) - pose.yaw);
-    if (std::abs(err) > p_.correct_deg * kDeg && std::abs(err) <= p_.wrong_way_deg * kDeg) {
+    const bool off =
+        homing ? std::abs(err) > p_.home_deg * kDeg &&
+                     goal_dist * std::sin(std::min(std::abs(err), 0.5 * std::numbers::pi)) >
+                         p_.home_miss_m
+               : std::abs(err) > p_.correct_deg * kDeg;
+    if (off && std::abs(err) <= p_.wrong_way_deg * kDeg) {
       if (!heading_off_since_) heading_off_since_ = t;
       const bool channel = t >= busy_until_ && !pending_ && cands->empty();
       if (channel && nsToSeconds(t - *heading_off_since_) >= p_.correct_hold_s &&
@@ -645,20 +688,30 @@ void InstructionEngine::guideOnRoute(const PlanPose& pose, const RouteProjection
   // Arrival: where the user will stop, reacting in lead_s at the current speed, is at the
   // destination (or the user stands close to it). Not from the arc length alone: level with
   // the door but across the corridor is not there.
-  const Eigen::Vector2d goal = route_.waypoints.back().p;
-  const double goal_dist = (pose.p - goal).norm();
   const Eigen::Vector2d heading(std::cos(pose.yaw), std::sin(pose.yaw));
-  const Eigen::Vector2d stop_at = pose.p + speed_ * p_.lead_s * heading;
+  const double travel = stopTravel();
+  const Eigen::Vector2d stop_at = pose.p + travel * heading;
   // Passing the destination a little wide, the stop point is closest to it now: better there
   // than walking on. Passing wider than arrive_pass_m, the user is turned to it instead (below);
   // after such a turn a closest pass within arrive_radius_m will do.
   const double stop_dist = (stop_at - goal).norm();
   const double pass_limit = approach_turns_ > 0 ? p_.arrive_radius_m : p_.arrive_pass_m;
-  const bool receding =
-      last_stop_dist_ && stop_dist > *last_stop_dist_ && *last_stop_dist_ <= pass_limit;
+  // Just after a turn toward it the stop point swings round: not a pass until the user acted.
+  const bool turning_to_it =
+      approach_turns_ > 0 && last_action_t_ && nsToSeconds(t - *last_action_t_) < p_.lead_s;
+  const bool receding = !turning_to_it && last_stop_dist_ && stop_dist > *last_stop_dist_ &&
+                        *last_stop_dist_ <= pass_limit;
   last_stop_dist_ = stop_dist;
-  if (d.type == Decision::kDestination && remaining <= p_.arrive_radius_m + speed_ * p_.lead_s &&
-      (stop_dist <= p_.arrive_m || receding ||
+  const double stop_short = (goal - stop_at).dot(heading);
+  // Turned toward it from close by (after "Turn right now." to it): the user's stop point
+  // swings round with the turn; once they face it within arrive_radius_m, a second's walk
+  // ends about at it.
+  constexpr double kTurnedToItRad = 45.0 * kDeg;
+  const bool turned_to_it =
+      approach_turns_ > 0 && goal_dist <= p_.arrive_radius_m &&
+      std::abs(wrapAngle(headingTo(pose.p, goal) - pose.yaw)) <= kTurnedToItRad;
+  if (d.type == Decision::kDestination && remaining <= p_.arrive_radius_m + travel &&
+      ((stop_dist <= p_.arrive_m && stop_short <= p_.arrive_ahead_m) || receding || turned_to_it ||
        (goal_dist <= p_.arrive_radius_m && speed_ < p_.standing_mps))) {
     std::string text = "You have arrived.";
     std::optional<double> bearing;
@@ -681,9 +734,8 @@ void InstructionEngine::guideOnRoute(const PlanPose& pose, const RouteProjection
   // The stop point is level with the destination (or past it) but beside it (the far side of
   // the corridor, a wide pass in a hall), or the user walks away from it: turn the user to
   // it, as seen from where the turn will be made (the stop point), then arrive on the way in.
-  const double stop_ahead = (goal - stop_at).dot(heading);
   if (d.type == Decision::kDestination && goal_dist <= p_.approach_m &&
-      remaining <= p_.approach_m && stop_ahead <= 0.0 &&
+      remaining <= p_.approach_m && stop_short <= 0.0 &&
       yaw_rate_ < p_.approach_max_turn_deg_s * kDeg &&
       (!last_action_t_ || nsToSeconds(t - *last_action_t_) >= p_.approach_settle_s)) {
     const double bearing = wrapAngle(headingTo(stop_at, goal) - pose.yaw);

@@ -266,15 +266,16 @@ Route RoutePlanner::buildRoute(const PlanPose& from, const std::vector<int>& pat
     seen.insert(spoken_key(d.name));
     r.landmarks.push_back(lm);
   }
-  addForeignAreas(&r);
+  addForeignAreas(&r, dest);
   r.finalize();
   return r;
 }
 
-void RoutePlanner::addForeignAreas(Route* r) const {
+void RoutePlanner::addForeignAreas(Route* r, const map::Destination& dest) const {
   // Enclosed areas (rooms, toilets, lifts, stairs) on the route's floors that no point of
   // the route lies in: walking into one means the user has left the route. Corridors and
-  // halls are left to the lateral off-route test (a corner cut at a junction is fine).
+  // halls are left to the lateral off-route test (a corner cut at a junction is fine). The
+  // destination's own room (behind its door) is not foreign: stepping into it is arriving.
   std::vector<std::set<int>> used(plan_.floors().size());
   std::set<int> floors;
   constexpr double kStepM = 0.2;
@@ -289,12 +290,20 @@ void RoutePlanner::addForeignAreas(Route* r) const {
       if (area >= 0) used[a.floor].insert(area);
     }
   }
+  std::set<std::string> own;
+  if (dest.floor >= 0 && dest.floor < static_cast<int>(plan_.floors().size())) {
+    for (const auto& door : plan_.floors()[dest.floor].doors)
+      if (!door.area.empty() && plan_.nodeIndex("n_" + door.id) == dest.node) own.insert(door.area);
+    if (const int a = plan_.areaAt(dest.floor, dest.position); a >= 0)
+      own.insert(plan_.floors()[dest.floor].areas[a].id);
+  }
   for (int f : floors) {
     const auto& areas = plan_.floors()[f].areas;
     for (int i = 0; i < static_cast<int>(areas.size()); ++i) {
       const map::Area& ar = areas[i];
-      if (used[f].count(i) || ar.kind == map::AreaKind::Corridor ||
-          ar.kind == map::AreaKind::Hall || ar.kind == map::AreaKind::Open)
+      if (used[f].count(i) || (f == dest.floor && own.count(ar.id)) ||
+          ar.kind == map::AreaKind::Corridor || ar.kind == map::AreaKind::Hall ||
+          ar.kind == map::AreaKind::Open)
         continue;
       RouteArea ra;
       ra.id = ar.id;

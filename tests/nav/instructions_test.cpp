@@ -108,7 +108,8 @@ TEST(InstructionEngine, ScriptedWalkGivesExactSequence) {
       {20.0, "align", "", "tick"},
       {21.1, "leg", "Go straight 15 metres.", "straight"},
       {29.0, "approach", "Room 310 in 6 metres.", "none"},
-      {33.5, "arrived", "You have arrived. Room 310 is on your right.", "stop"},  // stops 1 s on
+      // 1 m before it: a user reacting in 1 s stops at the door (not 0.5 m short of it)
+      {34.0, "arrived", "You have arrived. Room 310 is on your right.", "stop"},
   };
   ASSERT_EQ(log.size(), expected.size()) << dump(log);
   for (size_t i = 0; i < log.size(); ++i) {
@@ -618,6 +619,7 @@ TEST(InstructionEngine, WidePassOfTheDoorTurnsTheUserToIt) {
   r.finalize();
   InstructionParams p;
   p.preview = false;
+  p.home_m = p.home_min_m = 0;  // no homing corrections before: the turn at the end is tested
   InstructionEngine engine(r, p);
   PlanPose pose;
   pose.p = {0, 0.9};
@@ -685,4 +687,105 @@ TEST(InstructionEngine, QueuedOffRouteSaysTheTurnFromWhereTheUserFacesWhenSpoken
   EXPECT_EQ(off->text, "Off route. The route is ahead.");
   ASSERT_TRUE(off->bearing_rad);
   EXPECT_NEAR(*off->bearing_rad, 0.0, 0.05);
+}
+
+namespace {
+
+// East 10 m to Room 305.
+Route straightTo305() {
+  Route r;
+  r.waypoints = {wp(0, 0), wp(10, 0)};
+  r.destination_name = "Room 305";
+  r.finalize();
+  return r;
+}
+
+// A user walking east along y = y0 toward Room 305 at (10, 0) who acts on each cue after
+// `react` s and stops dead on the arrival; speed v, slowed to v_turn at x = slow_x and
+// speeding up again at accel. Returns where the user stopped (or the last pose).
+Eigen::Vector2d walkToArrival(double y0, double v, double react, double slow_x = -1,
+                              double v_turn = 0, double accel = 0.8,
+                              std::vector<GuidanceEvent>* events = nullptr) {
+  InstructionParams p;
+  p.preview = false;
+  InstructionEngine engine(straightTo305(), p);
+  PlanPose pose;
+  pose.p = {0, y0};
+  std::optional<double> stop_at;
+  double speed = v;
+  constexpr double kDt = 0.1;
+  for (int i = 0; i <= 300; ++i) {
+    const double t = i * kDt;
+    if (stop_at && t >= *stop_at) break;
+    if (slow_x > 0 && pose.p.x() >= slow_x && pose.p.x() < slow_x + speed * kDt) speed = v_turn;
+    speed = std::min(v, speed + accel * kDt);
+    pose.p.x() += speed * kDt;
+    for (const auto& e : engine.update(pose, secondsToNs(t))) {
+      if (events) events->push_back(e);
+      if (e.kind == EventKind::kArrived && !stop_at) stop_at = t + react;
+    }
+  }
+  return pose.p;
+}
+
+}  // namespace
+
+TEST(InstructionEngine, ArrivalAimsTheStopAtTheDestination) {
+  // Walking straight at the door, a user who reacts in the middle of the 0.6-1.4 s spread
+  // stops within 0.2 m of it (the old rule, "stop point within 0.6 m", put them ~0.6 m
+  // short), and both ends of the spread stay within 0.7 m at 0.8 and 1.3 m/s (the old rule:
+  // up to 1.1 m short at 1.3 m/s).
+  for (double v : {0.8, 1.3}) {
+    EXPECT_NEAR(walkToArrival(0, v, 1.0).x(), 10.0, 0.2) << v;
+    for (double react : {0.6, 1.4}) EXPECT_NEAR(walkToArrival(0, v, react).x(), 10.0, 0.7) << v;
+  }
+}
+
+TEST(InstructionEngine, ArrivalForeseesSpeedingUpAgain) {
+  // Slowed to 0.3 m/s 2.5 m before the door (a turn, a person in the way) and speeding up
+  // at 0.8 m/s^2: the smoothed speed lags the walk; the stop is predicted from the
+  // walking speed regained, and the user stops within 0.4 m of the door.
+  EXPECT_NEAR(walkToArrival(0, 1.1, 1.0, 7.5, 0.3).x(), 10.0, 0.4);
+}
+
+TEST(InstructionEngine, HomingTurnsADriftedUserToTheDestinationBeforeTheEnd) {
+  // On the far side of the corridor (1.1 m off the destination's line), the last metres get a
+  // clock correction toward the destination while there is room to walk to it.
+  std::vector<GuidanceEvent> ev;
+  walkToArrival(1.1, 1.0, 1.0, -1, 0, 0.8, &ev);
+  const auto it = std::find_if(
+      ev.begin(), ev.end(), [](const GuidanceEvent& e) { return e.kind == EventKind::kHeading; });
+  ASSERT_NE(it, ev.end());
+  EXPECT_EQ(it->text.rfind("Bear right", 0), 0u) << it->text;
+  ASSERT_TRUE(it->bearing_rad);
+  EXPECT_LT(*it->bearing_rad, -20.0 * std::numbers::pi / 180.0);
+}
+
+TEST(InstructionEngine, ArrivalCutsOffAnOffRouteMessageNearTheDestination) {
+  // Declared off route 2.5 m beside the end of the route, the user walks back toward the
+  // destination; the off-route state ends near it, and "You have arrived" is said at once
+  // (cutting off what is being spoken) rather than after the user has walked past.
+  InstructionParams p;
+  p.preview = false;
+  InstructionEngine engine(straightTo305(), p);
+  PlanPose pose;
+  pose.p = {10.0, 2.5};
+  pose.yaw = -std::numbers::pi / 2;  // facing the destination, south
+  std::vector<std::pair<double, GuidanceEvent>> ev;
+  for (int i = 0; i <= 30; ++i) {
+    const double t = i * 0.1;
+    if (i > 5) pose.p.y() -= 0.1;  // walking at 1 m/s toward (10, 0)
+    for (const auto& e : engine.update(pose, secondsToNs(t))) ev.push_back({t, e});
+  }
+  std::string log;
+  for (const auto& [t, e] : ev) log += std::to_string(t) + " " + e.text + "\n";
+  ASSERT_FALSE(ev.empty());
+  EXPECT_EQ(ev.front().second.kind, EventKind::kOffRoute) << log;
+  const auto arr = std::find_if(
+      ev.begin(), ev.end(), [](const auto& te) { return te.second.kind == EventKind::kArrived; });
+  ASSERT_NE(arr, ev.end()) << log;
+  // Said while the off-route message would still be spoken (it lasts ~2.5 s), with the
+  // user's stop point at the destination: about 1 m before it.
+  EXPECT_LT(arr->first, 2.5) << log;
+  EXPECT_TRUE(arr->second.interrupt) << log;
 }

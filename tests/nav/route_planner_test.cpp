@@ -94,3 +94,17 @@ TEST(RoutePlanner, MultiFloorRouteUsesElevatorAndSaysSo) {
       EXPECT_EQ(r2.waypoints[i + 1].transition, "elevator");
     }
 }
+
+TEST(RoutePlanner, TheDestinationsOwnRoomIsNotForeign) {
+  // Walking into the destination's room (through its door) is arriving, not leaving the
+  // route; the neighbouring rooms stay foreign.
+  RoutePlanner planner(office());
+  const Route r = planner.plan(at(5, 8), "307");
+  bool own = false, neighbour = false;
+  for (const auto& a : r.foreign_areas) {
+    own |= a.name == "Room 307";
+    neighbour |= a.name == "Room 306" || a.name == "Room 308";
+  }
+  EXPECT_FALSE(own);
+  EXPECT_TRUE(neighbour);
+}

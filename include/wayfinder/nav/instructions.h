@@ -93,9 +93,15 @@ struct InstructionParams {
   double poi_abeam_m = 1.5;      ///< ... when within this arc length of abeam, m
   double poi_min_gap_s = 20.0;   ///< at most one landmark announcement per this time, s
   double poi_same_gap_s = 60.0;  ///< the same landmark not again within this time, s
-  /// "You have arrived" when the user, reacting in lead_s at the current speed, will stop
-  /// within arrive_m of the destination, m ...
+  /// "You have arrived" when the user, reacting in lead_s, will stop within arrive_m of the
+  /// destination and no more than arrive_ahead_m short of it along their heading, m ...
+  /// (The reaction spreads the stop both ways; aiming the stop at the point, not 0.6 m
+  /// before it, keeps both ends of the spread close.)
   double arrive_m = 0.6;
+  double arrive_ahead_m = 0.1;
+  /// Where the user stops: a user slowed by a turn speeds up again at about this rate toward
+  /// the speed they walked at before (people regain walking speed within 1-2 s), m/s^2
+  double gait_accel_mps2 = 0.7;
   double arrive_radius_m = 1.0;  ///< ... or stands (below standing_mps) within this of it, m
   /// ... or the stop point passes it this close and recedes (arrive_radius_m after a turn to
   /// it), m
@@ -105,11 +111,18 @@ struct InstructionParams {
   double approach_m = 3.0;
   double approach_settle_s = 2.0;
   double approach_max_turn_deg_s = 20.0;  ///< ... and only while turning slower than this, deg/s
-  double standing_mps = 0.3;              ///< slower than this counts as standing, m/s
-  double align_deg = 15.0;                ///< tick when heading is this close to the new leg, deg
-  double align_window_s = 10.0;           ///< look for alignment this long after a turn, s
-  double words_per_s = 2.5;               ///< speech rate used to estimate message length, 1/s
-  double speech_gap_s = 0.5;              ///< silence after each message, s
+  /// Homing on the last leg: between home_min_m and home_m from the destination the heading
+  /// corrections aim at the destination itself and are given when the user's line would miss
+  /// it by more than home_miss_m at an angle over home_deg (not only beyond correct_deg), m
+  double home_m = 5.0;
+  double home_min_m = 1.5;
+  double home_miss_m = 0.5;
+  double home_deg = 20.0;
+  double standing_mps = 0.3;       ///< slower than this counts as standing, m/s
+  double align_deg = 15.0;         ///< tick when heading is this close to the new leg, deg
+  double align_window_s = 10.0;    ///< look for alignment this long after a turn, s
+  double words_per_s = 2.5;        ///< speech rate used to estimate message length, 1/s
+  double speech_gap_s = 0.5;       ///< silence after each message, s
   double stale_s = 6.0;            ///< queued info/leg messages older than this are dropped, s
   double hazard_stale_s = 3.0;     ///< queued hazards older than this are dropped, s
   double uncertain_sigma_m = 1.5;  ///< position sigma above which distances get "about", m
@@ -196,6 +209,8 @@ class InstructionEngine {
   void checkLandmarks(const PlanPose& pose, TimeNs t, std::vector<Candidate>* cands);
   /// Distance before a point at which "now" is said at the current speed, capped at cap_m.
   double leadDistance(double cap_m) const;
+  /// How far the user walks in lead_s from now (speeding up again toward cruise_), m.
+  double stopTravel() const;
   void trackSpeed(const PlanPose& pose, TimeNs t);
 
   Route route_;
@@ -214,6 +229,7 @@ class InstructionEngine {
   TimeNs align_until_ = 0;
   double sigma_ = 0.0;
   double speed_ = 0.0;     ///< smoothed walking speed, m/s
+  double cruise_ = 0.0;    ///< the speed the user walks at when not slowed, m/s
   double yaw_rate_ = 0.0;  ///< smoothed turning rate, rad/s (magnitude)
   std::optional<PlanPose> last_pose_;
   TimeNs last_pose_t_ = 0;

@@ -50,7 +50,7 @@ class RoutePlanner {
   Route buildRoute(const PlanPose& from, const std::vector<int>& nodes,
                    const map::Destination& dest) const;
   /// Fills Route::foreign_areas: enclosed areas on the route's floors it does not pass through.
-  void addForeignAreas(Route* r) const;
+  void addForeignAreas(Route* r, const map::Destination& dest) const;
 
   const map::FloorPlan& plan_;
   RoutePlannerParams p_;
