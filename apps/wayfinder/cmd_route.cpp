@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <memory>
 #include <optional>
 #include <nlohmann/json.hpp>
@@ -49,8 +50,11 @@ struct RouteCliOptions {
   double parallax_yaw = -1.0, parallax_yaw_step = -1.0;
   int parallax_refine = -1;
   int parallax_sampled = -1;
+  double soft_yaw = -1.0;
   int speed_frames = -1;
   int heading_neighbours = -1;
+  int heading_fit = -1;
+  double heading_fit_margin = -1.0;
   int parallax_seeds = -1;
   double startup_scale = -1.0, speed_min_prob = -1.0;
   std::vector<double> parallax_lateral, parallax_forward;
@@ -100,9 +104,12 @@ wp::RouteLocalizerParams methodParams(const std::string& name, const RouteCliOpt
   if (o.parallax_refine >= 0) p.parallax.refine = o.parallax_refine;
   if (o.speed_frames >= 0) p.speed_frames = o.speed_frames;
   if (o.heading_neighbours >= 0) p.heading_neighbours = o.heading_neighbours;
+  if (o.heading_fit >= 0) p.heading_fit_neighbours = o.heading_fit;
+  if (o.heading_fit_margin >= 0) p.heading_fit_margin = static_cast<float>(o.heading_fit_margin);
   if (o.parallax_seeds >= 0) p.parallax_seeds = o.parallax_seeds;
   if (o.speed_min_prob >= 0) p.speed_min_prob = o.speed_min_prob;
   if (o.startup_scale >= 0) p.startup_penalty_scale = o.startup_scale;
+  if (o.soft_yaw >= 0) p.parallax.soft_yaw = o.soft_yaw;
   if (o.parallax_sampled >= 0) p.parallax.sampled_votes = o.parallax_sampled != 0;
   if (!o.parallax_lateral.empty()) p.parallax.lateral_m = o.parallax_lateral;
   if (!o.parallax_forward.empty()) p.parallax.forward_m = o.parallax_forward;
@@ -160,6 +167,7 @@ void runFollow(const RouteCliOptions& o) {
                           {"source_index", route.places[f.place].source_index},
                           {"probability", f.probability},
                           {"heading_place", f.heading_place},
+                          {"heading_cost", f.heading_cost},
                           {"ratio", f.ratio},
                           {"ms", f.process_ms}};
       j["heading_deg"] = f.heading_valid ? nlohmann::json(f.heading_deg) : nlohmann::json();
@@ -173,6 +181,8 @@ void runFollow(const RouteCliOptions& o) {
         const double th =
             wp::trueHeadingDeg(route, truth[f.query_index], q.frames()[f.query_index]);
         if (std::isfinite(th)) j["true_heading_deg"] = th;
+        const double th_own = wp::trueHeadingDeg(route, f.heading_place, q.frames()[f.query_index]);
+        if (std::isfinite(th_own)) j["true_heading_to_heading_place_deg"] = th_own;
         const wp::RoutePlace& tp = route.places[truth[f.query_index]];
         if (tp.p_world && tp.q_world_cam) {
           // The query camera in the true place's camera frame (x right, z forward).
@@ -182,7 +192,27 @@ void runFollow(const RouteCliOptions& o) {
           j["true_lateral_m"] = off.x();
           j["true_forward_m"] = off.z();
         }
-        const wp::RouteFix h = at_truth->headingAt(q.load(f.query_index), truth[f.query_index]);
+        const cv::Mat qim = q.load(f.query_index);
+        const wp::RouteFix h = at_truth->headingAt(qim, truth[f.query_index]);
+        if (getenv("WF_ROUTE_DIAG") && std::isfinite(th) && j.contains("true_lateral_m") &&
+            route.hasDepth() && q.camera()) {
+          // Cost of the parallax model at the true pose (diagnostics).
+          const wp::ViewWarp w =
+              wp::makeViewWarp(route.geom, *q.camera(), qim.cols, qim.rows, {0.0}, false);
+          wp::QueryLevels lv(qim, w);
+          wp::ParallaxScanParams pp;
+          pp.lateral_m = {j["true_lateral_m"].get<double>()};
+          pp.forward_m = {j["true_forward_m"].get<double>()};
+          pp.yaw_half_range_deg = 0.0;
+          const auto ph = wp::parallaxHeading(lv, route.geom, w, route.hogOf(truth[f.query_index]),
+                                              route.invDepthOf(truth[f.query_index]), th, pp);
+          if (ph.valid) j["cost_at_truth"] = ph.cost;
+          pp.forward_m = {0.0};
+          const auto p0 = wp::parallaxHeading(lv, route.geom, w, route.hogOf(truth[f.query_index]),
+                                              route.invDepthOf(truth[f.query_index]), th, pp);
+          if (p0.valid) j["cost_at_truth_fwd0"] = p0.cost;
+          j["cost_at_true_place"] = h.heading_cost;
+        }
         if (h.heading_valid) {
           j["heading_at_true_place_deg"] = h.heading_deg;
           j["rotation_heading_at_true_place_deg"] = h.rotation_heading_deg;
@@ -323,6 +353,11 @@ void addCommand_route(CLI::App& app) {
                   "parallax scan: refinement rounds around the grid's best");
     c->add_option("--heading-neighbours", opts->heading_neighbours,
                   "heading to the most alike view of the matched place +- N");
+    c->add_option("--heading-fit", opts->heading_fit,
+                  "heading fitted to the heading place's view and N neighbours each side; "
+                  "the best fit wins");
+    c->add_option("--heading-fit-margin", opts->heading_fit_margin,
+                  "a neighbour wins only with a fit cost lower by this fraction");
     c->add_option("--parallax-seeds", opts->parallax_seeds,
                   "parallax scan around this many minima of the rotation-only scan");
     c->add_option("--speed-frames", opts->speed_frames,
@@ -334,6 +369,9 @@ void addCommand_route(CLI::App& app) {
     c->add_option("--parallax-sampled", opts->parallax_sampled,
                   "parallax scan: 1 samples the query's HOG votes (default), 0 resamples and "
                   "differentiates each candidate view");
+    c->add_option("--parallax-soft-yaw", opts->soft_yaw,
+                  "parallax scan: soft minimum of the yaw profile, temperature as a fraction "
+                  "of the best cost (0: best candidate + parabola)");
     c->add_option("--parallax-lateral", opts->parallax_lateral,
                   "parallax scan: lateral offsets tried, m (list)")
         ->delimiter(',');

@@ -207,11 +207,48 @@ cv::Mat areaDownscale(const cv::Mat& src, cv::Size size) {
     w += ty.count[d];
   }
   cv::Mat out(size, CV_8UC1);
+  const int m = size.width;
+  int m4 = 0;  // outputs [0, m4) of each row by SSE2, the rest by the scalar loop
+#if defined(__SSE2__)
+  // Columns four outputs at a time: each output's taps padded to the most taps of any (zero
+  // weights on an in-row index), the same sums in the same order as the scalar loop below.
+  m4 = m / 4 * 4;
+  const int kmax = *std::max_element(tx.count.begin(), tx.count.end());
+  std::vector<int> idx(static_cast<size_t>(kmax) * m);
+  std::vector<float> wts(static_cast<size_t>(kmax) * m, 0.0f);
+  {
+    const float* wx = tx.weight.data();
+    for (int d = 0; d < m; ++d) {
+      for (int k = 0; k < kmax; ++k) {
+        idx[static_cast<size_t>(k) * m + d] = std::min(tx.first[d] + k, src.cols - 1);
+        if (k < tx.count[d]) wts[static_cast<size_t>(k) * m + d] = wx[k];
+      }
+      wx += tx.count[d];
+    }
+  }
+#endif
+  // Tap weights of the scalar outputs start after those of the first m4.
+  const float* wx0 = tx.weight.data();
+  for (int d = 0; d < m4; ++d) wx0 += tx.count[d];
   for (int y = 0; y < size.height; ++y) {
     const float* in = vert.ptr<float>(y);
     uint8_t* o = out.ptr<uint8_t>(y);
-    const float* wx = tx.weight.data();
-    for (int d = 0; d < size.width; ++d) {
+#if defined(__SSE2__)
+    for (int d = 0; d < m4; d += 4) {
+      __m128 acc = _mm_setzero_ps();
+      for (int k = 0; k < kmax; ++k) {
+        const int* ik = &idx[static_cast<size_t>(k) * m + d];
+        const __m128 v = _mm_set_ps(in[ik[3]], in[ik[2]], in[ik[1]], in[ik[0]]);
+        acc = _mm_add_ps(acc, _mm_mul_ps(_mm_loadu_ps(&wts[static_cast<size_t>(k) * m + d]), v));
+      }
+      const __m128i i32 = _mm_cvtps_epi32(acc);
+      const __m128i u8 = _mm_packus_epi16(_mm_packs_epi32(i32, i32), _mm_setzero_si128());
+      const int32_t four = _mm_cvtsi128_si32(u8);
+      std::memcpy(o + d, &four, 4);
+    }
+#endif
+    const float* wx = wx0;
+    for (int d = m4; d < m; ++d) {
       float acc = 0.0f;
       const float* p = in + tx.first[d];
       for (int k = 0; k < tx.count[d]; ++k) acc += wx[k] * p[k];
@@ -225,7 +262,7 @@ cv::Mat areaDownscale(const cv::Mat& src, cv::Size size) {
 }  // namespace
 
 QueryLevels::QueryLevels(const cv::Mat& image, const ViewWarp& warp)
-    : grey_(toGrey(image)), pre_scale_(warp.pre_scale), levels_(5), votes_(5), rows_(5) {
+    : grey_(toGrey(image)), pre_scale_(warp.pre_scale), levels_(5), votes_(5), packed_(5) {
   WF_ASSERT(image.cols == warp.query_width && image.rows == warp.query_height,
             "view warp was made for another image size");
 }
@@ -252,53 +289,59 @@ const cv::Mat& QueryLevels::at(int l) {
 }
 
 const vision::HogGradients& QueryLevels::votes(int l, const vision::HogParams& hog) {
-  return votes(l, hog, 0, std::numeric_limits<int>::max());
+  WF_ASSERT(l >= 0 && l < static_cast<int>(votes_.size()), "query level out of range");
+  if (votes_[l].width == 0) votes_[l] = vision::computeHogGradients(at(l), hog);
+  WF_ASSERT(votes_[l].bins == hog.bins, "query votes were taken with other bins");
+  return votes_[l];
 }
 
-const vision::HogGradients& QueryLevels::votes(int l, const vision::HogParams& hog, int y0,
-                                               int y1) {
-  WF_ASSERT(l >= 0 && l < static_cast<int>(votes_.size()), "query level out of range");
+const LevelVotes& QueryLevels::packedVotes(int l, const vision::HogParams& hog, cv::Rect need) {
+  WF_ASSERT(l >= 0 && l < static_cast<int>(packed_.size()), "query level out of range");
   const cv::Mat& im = at(l);
-  vision::HogGradients& v = votes_[l];
-  if (v.width == 0) {
-    const size_t n = static_cast<size_t>(im.cols) * im.rows;
+  LevelVotes& v = packed_[l];
+  if (!v.v) {
     v.width = im.cols;
     v.height = im.rows;
     v.bins = hog.bins;
-    v.b0.assign(n, 0);
-    v.b1.assign(n, 0);
-    v.w0.assign(n, 0.0f);
-    v.w1.assign(n, 0.0f);
-    rows_[l] = {0, 0};
+    // Not initialized: only `valid` is ever read.
+    v.v.reset(new PackedVote[static_cast<size_t>(im.cols) * im.rows]);
+    v.valid = cv::Rect();
   }
   WF_ASSERT(v.bins == hog.bins, "query votes were taken with other bins");
-  y0 = std::clamp(y0, 0, im.rows - 1);
-  y1 = std::clamp(y1, y0, im.rows - 1) + 1;
-  // Rows [a, b) from the level's rows [a - 1, b + 1) (their vertical neighbours), so that they
-  // equal the votes of the whole level.
-  auto compute = [&](int a, int b) {
-    if (a >= b) return;
-    const int s0 = std::max(a - 1, 0), s1 = std::min(b + 1, im.rows);
-    const vision::HogGradients part = vision::computeHogGradients(im.rowRange(s0, s1), hog);
-    const size_t off = static_cast<size_t>(a - s0) * im.cols;
-    const size_t dst = static_cast<size_t>(a) * im.cols, n = static_cast<size_t>(b - a) * im.cols;
-    std::copy_n(part.b0.begin() + off, n, v.b0.begin() + dst);
-    std::copy_n(part.b1.begin() + off, n, v.b1.begin() + dst);
-    std::copy_n(part.w0.begin() + off, n, v.w0.begin() + dst);
-    std::copy_n(part.w1.begin() + off, n, v.w1.begin() + dst);
+  const cv::Rect level(0, 0, im.cols, im.rows);
+  need &= level;
+  if (need.empty() || (v.valid & need) == need) return v;
+  // Grow to the union with a margin (each computation has a fixed cost); only the new strips
+  // are computed, each from the level's pixels one beyond it (their neighbours), so that the
+  // votes equal those of the whole level.
+  constexpr int kMargin = 8;
+  cv::Rect r = v.valid.empty() ? need : (v.valid | need);
+  r = cv::Rect(r.x - kMargin, r.y - kMargin, r.width + 2 * kMargin, r.height + 2 * kMargin) & level;
+  auto compute = [&](const cv::Rect& part_rect) {
+    if (part_rect.empty()) return;
+    const cv::Rect src =
+        cv::Rect(part_rect.x - 1, part_rect.y - 1, part_rect.width + 2, part_rect.height + 2) &
+        level;
+    const vision::HogGradients part = vision::computeHogGradients(im(src), hog);
+    for (int y = part_rect.y; y < part_rect.y + part_rect.height; ++y) {
+      const size_t in = static_cast<size_t>(y - src.y) * src.width + (part_rect.x - src.x);
+      PackedVote* out = v.v.get() + static_cast<size_t>(y) * im.cols + part_rect.x;
+      for (int x = 0; x < part_rect.width; ++x) {
+        out[x] = PackedVote{part.w0[in + x], part.w1[in + x], part.b0[in + x], part.b1[in + x]};
+      }
+    }
   };
-  auto& [lo, hi] = rows_[l];
-  // Grow by at least 16 rows at a time: each computation has a fixed cost.
-  if (y0 < lo || lo == hi) y0 = std::max(0, std::min(y0, (lo == hi ? y0 : lo) - 16));
-  if (y1 > hi || lo == hi) y1 = std::min(im.rows, std::max(y1, (lo == hi ? y1 : hi) + 16));
-  if (lo == hi) {
-    compute(y0, y1);
-    lo = y0, hi = y1;
+  const cv::Rect o = v.valid;
+  if (o.empty()) {
+    compute(r);
   } else {
-    compute(y0, lo);
-    compute(hi, y1);
-    lo = std::min(lo, y0), hi = std::max(hi, y1);
+    // r contains o: the strips above and below o (r's width), then left and right of it.
+    compute(cv::Rect(r.x, r.y, r.width, o.y - r.y));
+    compute(cv::Rect(r.x, o.br().y, r.width, r.br().y - o.br().y));
+    compute(cv::Rect(r.x, o.y, o.x - r.x, o.height));
+    compute(cv::Rect(o.br().x, o.y, r.br().x - o.br().x, o.height));
   }
+  v.valid = r;
   return v;
 }
 
@@ -359,6 +402,7 @@ std::string ParallaxScanParams::validate() const {
   }
   if (!(yaw_step_deg > 0.0)) return "parallax yaw step must be > 0";
   if (refine < 0 || refine > 8) return "parallax refine rounds must be in [0, 8]";
+  if (!(soft_yaw >= 0.0 && soft_yaw <= 10.0)) return "parallax soft yaw must be in [0, 10]";
   if (!(lateral_step_m >= 0.0 && lateral_step_m <= 2.0))
     return "parallax lateral step must be in [0, 2] m";
   return "";
@@ -374,12 +418,12 @@ struct RowProjection {
 
 // Level coordinates (mx, my) of one row of the recorded view's pixels (rays rx, inverse depths
 // iz, fy * ray y = fry) seen from the candidate camera; false if any leaves the query.
-// *my_lo / *my_hi are lowered / raised to the row's smallest / largest my.
+// bounds = {smallest mx, largest mx, smallest my, largest my} are widened by the row's.
 bool projectRow(const RowProjection& k, const float* rx, const float* iz, float fry, int n,
-                float* mx, float* my, float* my_lo, float* my_hi) {
+                float* mx, float* my, float* bounds) {
   int u = 0;
   bool bad = false;
-  float lo = *my_lo, hi = *my_hi;
+  float xlo = bounds[0], xhi = bounds[1], lo = bounds[2], hi = bounds[3];
 #if defined(__SSE2__)
   // Four pixels per step (x86-64 always has SSE2; -O2 does not vectorize the scalar loop).
   const __m128 ca = _mm_set1_ps(k.ca), sa = _mm_set1_ps(k.sa), fl = _mm_set1_ps(k.lateral);
@@ -390,6 +434,7 @@ bool projectRow(const RowProjection& k, const float* rx, const float* iz, float 
   const __m128 eps = _mm_set1_ps(1e-6f);
   __m128 badv = _mm_setzero_ps();
   __m128 vlo = _mm_set1_ps(lo), vhi = _mm_set1_ps(hi);
+  __m128 vxlo = _mm_set1_ps(xlo), vxhi = _mm_set1_ps(xhi);
   for (; u + 4 <= n; u += 4) {
     const __m128 z = _mm_loadu_ps(iz + u);
     const __m128 X = _mm_sub_ps(_mm_loadu_ps(rx + u), _mm_mul_ps(fl, z));
@@ -402,17 +447,25 @@ bool projectRow(const RowProjection& k, const float* rx, const float* iz, float 
     badv = _mm_or_ps(badv, _mm_or_ps(_mm_cmple_ps(qz, eps), _mm_cmplt_ps(xq, mhalf)));
     badv = _mm_or_ps(badv, _mm_or_ps(_mm_cmpgt_ps(xq, lx), _mm_cmplt_ps(yq, mhalf)));
     badv = _mm_or_ps(badv, _mm_cmpgt_ps(yq, ly));
-    _mm_storeu_ps(mx + u, _mm_sub_ps(_mm_mul_ps(_mm_add_ps(xq, half), p), half));
+    const __m128 xl = _mm_sub_ps(_mm_mul_ps(_mm_add_ps(xq, half), p), half);
+    _mm_storeu_ps(mx + u, xl);
+    vxlo = _mm_min_ps(vxlo, xl);
+    vxhi = _mm_max_ps(vxhi, xl);
     const __m128 yl = _mm_sub_ps(_mm_mul_ps(_mm_add_ps(yq, half), p), half);
     _mm_storeu_ps(my + u, yl);
     vlo = _mm_min_ps(vlo, yl);
     vhi = _mm_max_ps(vhi, yl);
   }
   bad = _mm_movemask_ps(badv) != 0;
-  float l4[4], h4[4];
+  float l4[4], h4[4], xl4[4], xh4[4];
   _mm_storeu_ps(l4, vlo);
   _mm_storeu_ps(h4, vhi);
-  for (int j = 0; j < 4; ++j) lo = std::min(lo, l4[j]), hi = std::max(hi, h4[j]);
+  _mm_storeu_ps(xl4, vxlo);
+  _mm_storeu_ps(xh4, vxhi);
+  for (int j = 0; j < 4; ++j) {
+    lo = std::min(lo, l4[j]), hi = std::max(hi, h4[j]);
+    xlo = std::min(xlo, xl4[j]), xhi = std::max(xhi, xh4[j]);
+  }
 #endif
   for (; u < n; ++u) {
     // The pixel's point (divided by its depth) seen from the moved, turned camera.
@@ -425,9 +478,13 @@ bool projectRow(const RowProjection& k, const float* rx, const float* iz, float 
     my[u] = (yq + 0.5f) * k.p - 0.5f;
     lo = std::min(lo, my[u]);
     hi = std::max(hi, my[u]);
+    xlo = std::min(xlo, mx[u]);
+    xhi = std::max(xhi, mx[u]);
   }
-  *my_lo = lo;
-  *my_hi = hi;
+  bounds[0] = xlo;
+  bounds[1] = xhi;
+  bounds[2] = lo;
+  bounds[3] = hi;
   return !bad;
 }
 
@@ -461,31 +518,67 @@ ParallaxHeading parallaxHeading(QueryLevels& levels, const RouteGeometry& g, con
   const int cell_rows = g.desc_height / cs, cell_cols = g.desc_width / cs;
   std::vector<float> hist;  // sampled votes: a candidate's cell histograms
   ParallaxHeading best;
-  // Cost of one candidate; infinity when the moved view leaves the query.
-  auto cost = [&](double yaw, double lat, double fwd) {
+  // Projection of one candidate's view pixels into its level (mx, my); false when the moved
+  // view leaves the query. *level and the sampled level pixels' rectangle are set.
+  auto project = [&](double yaw, double lat, double fwd, int* level, cv::Rect* rect) {
     const float a = static_cast<float>(yaw * M_PI / 180.0), ca = std::cos(a), sa = std::sin(a);
-    const int level = viewWarpLevel(yaw);
-    const float p = static_cast<float>(w.pre_scale * std::pow(2.0, -0.5 * level));
+    *level = viewWarpLevel(yaw);
+    const float p = static_cast<float>(w.pre_scale * std::pow(2.0, -0.5 * *level));
     const float fx = static_cast<float>(w.qfx), fy = static_cast<float>(w.qfy);
     const float cx = static_cast<float>(w.qcx), cy = static_cast<float>(w.qcy);
     const float fl = static_cast<float>(lat), ff = static_cast<float>(fwd);
     const RowProjection rp{ca, sa, fl, ff, fx, cx, cy, p, limit_x, limit_y};
-    float my_lo = std::numeric_limits<float>::infinity(), my_hi = -my_lo;
+    const float inf = std::numeric_limits<float>::infinity();
+    float bounds[4] = {inf, -inf, inf, -inf};
     for (int v = 0; v < oh; ++v) {
       if (!projectRow(rp, rx.data(), iz.ptr<float>(v), fy * ry[v], ow, mx.ptr<float>(v),
-                      my.ptr<float>(v), &my_lo, &my_hi)) {
-        return std::numeric_limits<float>::infinity();
+                      my.ptr<float>(v), bounds)) {
+        return false;
       }
     }
+    // Nearest level pixels of the samples (x + 0.5 truncated, as in the gather below).
+    const int x0 = static_cast<int>(bounds[0] + 0.5f), x1 = static_cast<int>(bounds[1] + 0.5f);
+    const int y0 = static_cast<int>(bounds[2] + 0.5f), y1 = static_cast<int>(bounds[3] + 0.5f);
+    *rect = cv::Rect(x0, y0, x1 - x0 + 1, y1 - y0 + 1);
+    return true;
+  };
+  // Level-pixel rectangles of the grid's extreme candidates, per level, computed before the
+  // grid (the projection is monotonic in yaw and offsets, so they nearly bound every
+  // candidate; a candidate that reaches further grows the votes itself).
+  {
+    const int half = static_cast<int>(std::floor(params.yaw_half_range_deg / params.yaw_step_deg));
+    const double ya = yaw0_deg - half * params.yaw_step_deg - params.yaw_step_deg;
+    const double yb = yaw0_deg + half * params.yaw_step_deg + params.yaw_step_deg;
+    const auto [la, lb] = std::minmax_element(params.lateral_m.begin(), params.lateral_m.end());
+    const auto [fa, fb] = std::minmax_element(params.forward_m.begin(), params.forward_m.end());
+    std::vector<cv::Rect> need(5);
+    for (double yaw : {ya, yaw0_deg, yb}) {
+      for (double lat : {*la, *lb}) {
+        for (double fwd : {*fa, *fb}) {
+          int level = 0;
+          cv::Rect r;
+          if (project(yaw, lat, fwd, &level, &r))
+            need[level] = need[level].empty() ? r : (need[level] | r);
+        }
+      }
+    }
+    for (int l = 0; l < 5; ++l) {
+      if (!need[l].empty() && params.sampled_votes) levels.packedVotes(l, g.hog, need[l]);
+    }
+  }
+  // Cost of one candidate; infinity when the moved view leaves the query.
+  auto cost = [&](double yaw, double lat, double fwd) {
+    int level = 0;
+    cv::Rect rect;
+    if (!project(yaw, lat, fwd, &level, &rect)) return std::numeric_limits<float>::infinity();
     ++best.candidates;
     std::vector<float> h;
     if (params.sampled_votes) {
       // The level's votes at each view pixel's nearest level pixel, into the view's cells
       // (the view's padding columns are not part of any cell).
-      // Votes only of the level rows the candidate reaches (its nearest rows).
-      const vision::HogGradients& lv = levels.votes(level, g.hog, static_cast<int>(my_lo + 0.5f),
-                                                    static_cast<int>(my_hi + 0.5f));
+      const LevelVotes& lv = levels.packedVotes(level, g.hog, rect);
       const int lw = lv.width, lh = lv.height;
+      const PackedVote* votes = lv.v.get();
       hist.assign(static_cast<size_t>(cell_rows) * cell_cols * nb, 0.0f);
       for (int v = 0; v < cell_rows * cs; ++v) {
         const float* mxr = mx.ptr<float>(v) + 1;
@@ -495,9 +588,9 @@ ParallaxHeading parallaxHeading(QueryLevels& levels, const RouteGeometry& g, con
           for (int u = c * cs; u < (c + 1) * cs; ++u) {
             const int xi = std::min(static_cast<int>(mxr[u] + 0.5f), lw - 1);
             const int yi = std::min(static_cast<int>(myr[u] + 0.5f), lh - 1);
-            const size_t src = static_cast<size_t>(yi) * lw + xi;
-            cells[lv.b0[src]] += lv.w0[src];
-            cells[lv.b1[src]] += lv.w1[src];
+            const PackedVote& pv = votes[static_cast<size_t>(yi) * lw + xi];
+            cells[pv.b0] += pv.w0;
+            cells[pv.b1] += pv.w1;
           }
         }
       }
@@ -520,12 +613,30 @@ ParallaxHeading parallaxHeading(QueryLevels& levels, const RouteGeometry& g, con
     return c;
   };
   const int half = static_cast<int>(std::floor(params.yaw_half_range_deg / params.yaw_step_deg));
+  std::vector<float> profile(2 * half + 1, std::numeric_limits<float>::infinity());
   for (double fwd : params.forward_m) {
     for (double lat : params.lateral_m) {
-      for (int k = -half; k <= half; ++k) consider(yaw0_deg + k * params.yaw_step_deg, lat, fwd);
+      for (int k = -half; k <= half; ++k) {
+        const float c = consider(yaw0_deg + k * params.yaw_step_deg, lat, fwd);
+        if (std::isfinite(c)) profile[k + half] = std::min(profile[k + half], c);
+      }
     }
   }
   if (!best.valid) return best;
+  if (params.soft_yaw > 0.0) {
+    // Lateral and forward offsets are nuisances: the soft minimum over the yaw profile is
+    // less noisy than the single best candidate's yaw.
+    const double t = params.soft_yaw * best.cost;
+    double sw = 0.0, sy = 0.0;
+    for (int k = -half; k <= half; ++k) {
+      if (!std::isfinite(profile[k + half])) continue;
+      const double wk = std::exp(-(profile[k + half] - best.cost) / std::max(t, 1e-12));
+      sw += wk;
+      sy += wk * (yaw0_deg + k * params.yaw_step_deg);
+    }
+    best.yaw_deg = sy / sw;
+    return best;
+  }
   // Refinement: the 8 neighbours in (yaw, lateral) at halving steps.
   double ystep = 0.5 * params.yaw_step_deg, lstep = params.lateral_step_m;
   for (int r = 0; r < params.refine; ++r, ystep *= 0.5, lstep *= 0.5) {

@@ -38,6 +38,9 @@ std::string RouteLocalizerParams::validate() const {
   if (match_offset_stride < 1) return "match_offset_stride must be >= 1";
   if (exclude < 0 || prob_radius < 0) return "exclude and prob_radius must be >= 0";
   if (heading_neighbours < 0) return "heading_neighbours must be >= 0";
+  if (heading_fit_neighbours < 0) return "heading_fit_neighbours must be >= 0";
+  if (!(heading_fit_margin >= 0.0f && heading_fit_margin < 1.0f))
+    return "heading_fit_margin must be in [0, 1)";
   if (parallax_seeds < 1) return "parallax_seeds must be >= 1";
   if (start_spread < 1) return "start_spread must be >= 1";
   if (!(norm_window_m >= 0.0) || !std::isfinite(norm_window_m)) return "norm_window_m must be >= 0";
@@ -160,12 +163,12 @@ std::vector<uint8_t> RouteLocalizer::matchingOffsets() const {
   return want;
 }
 
-void RouteLocalizer::heading(std::vector<std::vector<float>>& q, QueryLevels* levels,
-                             RouteFix& fix) const {
+RouteLocalizer::HeadingFit RouteLocalizer::fitHeading(std::vector<std::vector<float>>& q,
+                                                      QueryLevels* levels, int place) const {
+  const float* r = placeDesc(place);
+  const size_t d = static_cast<size_t>(dim());
   if (levels) {
     // Fill the neighbours of the coarse best so that the parabola has its three points.
-    const float* r = placeDesc(fix.heading_place);
-    const size_t d = static_cast<size_t>(dim());
     int kbest = -1;
     float best = std::numeric_limits<float>::infinity();
     for (size_t k = 0; k < q.size(); ++k) {
@@ -188,8 +191,79 @@ void RouteLocalizer::heading(std::vector<std::vector<float>>& q, QueryLevels* le
       }
     }
   }
-  fix.heading_deg = headingTo(q, fix.heading_place, &fix.heading_valid);
-  fix.rotation_heading_deg = fix.heading_deg;
+  HeadingFit fit;
+  fit.heading_deg = headingTo(q, place, &fit.valid);
+  fit.rotation_heading_deg = fit.heading_deg;
+  for (const auto& qk : q) {
+    if (!qk.empty()) fit.cost = std::min(fit.cost, vision::meanAbsDiff(qk.data(), r, d));
+  }
+  if (!(fit.valid && levels && params_.parallax_heading && route_.hasDepth())) return fit;
+  // Seeds: the rotation-only heading, then other local minima of the scan (the scan is
+  // pulled off by parallax or by people, and its best minimum can be the wrong one).
+  std::vector<double> seeds = {fit.heading_deg};
+  if (params_.parallax_seeds > 1) {
+    std::vector<std::pair<float, int>> minima;
+    const int m = static_cast<int>(q.size());
+    std::vector<float> c(m, std::numeric_limits<float>::infinity());
+    for (int k = 0; k < m; ++k) {
+      if (!q[k].empty()) c[k] = vision::meanAbsDiff(q[k].data(), r, d);
+    }
+    for (int k = 0; k < m; ++k) {
+      if (!std::isfinite(c[k])) continue;
+      int a = k - 1, b = k + 1;  // nearest evaluated neighbours
+      while (a >= 0 && !std::isfinite(c[a])) --a;
+      while (b < m && !std::isfinite(c[b])) ++b;
+      if ((a < 0 || c[a] >= c[k]) && (b >= m || c[b] >= c[k])) minima.emplace_back(c[k], k);
+    }
+    std::sort(minima.begin(), minima.end());
+    for (const auto& [cost, k] : minima) {
+      if (static_cast<int>(seeds.size()) >= params_.parallax_seeds) break;
+      bool apart = true;
+      for (double s : seeds) {
+        apart = apart && std::abs(offsets_deg_[k] - s) > params_.parallax.yaw_half_range_deg;
+      }
+      if (apart) seeds.push_back(offsets_deg_[k]);
+    }
+  }
+  ParallaxHeading best;
+  for (double s : seeds) {
+    const ParallaxHeading ph = parallaxHeading(*levels, route_.geom, warp_, route_.hogOf(place),
+                                               route_.invDepthOf(place), s, params_.parallax);
+    if (ph.valid && (!best.valid || ph.cost < best.cost)) best = ph;
+  }
+  if (best.valid) {
+    fit.heading_deg = best.yaw_deg;
+    fit.parallax = true;
+    fit.lateral_m = best.lateral_m;
+    fit.cost = best.cost;
+  }
+  return fit;
+}
+
+void RouteLocalizer::heading(std::vector<std::vector<float>>& q, QueryLevels* levels,
+                             RouteFix& fix) const {
+  // The matched place's view and, with heading_fit_neighbours, its neighbours' are fitted;
+  // the best fit (lowest cost) gives the heading and the place it refers to.
+  const int n = static_cast<int>(route_.size());
+  const int centre = fix.heading_place;
+  HeadingFit chosen = fitHeading(q, levels, centre);
+  int chosen_place = centre;
+  const int radius = chosen.valid ? params_.heading_fit_neighbours : 0;
+  for (int k = std::max(0, centre - radius); k <= std::min(n - 1, centre + radius); ++k) {
+    if (k == centre) continue;
+    const HeadingFit f = fitHeading(q, levels, k);
+    if (f.valid && f.cost < chosen.cost * (1.0f - params_.heading_fit_margin)) {
+      chosen = f;
+      chosen_place = k;
+    }
+  }
+  fix.heading_place = chosen_place;
+  fix.heading_valid = chosen.valid;
+  fix.heading_deg = chosen.heading_deg;
+  fix.rotation_heading_deg = chosen.rotation_heading_deg;
+  fix.parallax = chosen.parallax;
+  fix.lateral_m = chosen.lateral_m;
+  fix.heading_cost = chosen.cost;
   fix.heading_range_deg = headingRange(q);
   if (levels) {
     // The range is what fits in the query camera, whether resampled or not.
@@ -198,49 +272,6 @@ void RouteLocalizer::heading(std::vector<std::vector<float>>& q, QueryLevels* le
       if (!warp_.map_x[k].empty()) {
         fix.heading_range_deg = std::max(fix.heading_range_deg, std::abs(offsets_deg_[k]));
       }
-    }
-  }
-  if (fix.heading_valid && levels && params_.parallax_heading && route_.hasDepth()) {
-    // Seeds: the rotation-only heading, then other local minima of the scan (the scan is
-    // pulled off by parallax or by people, and its best minimum can be the wrong one).
-    std::vector<double> seeds = {fix.heading_deg};
-    if (params_.parallax_seeds > 1) {
-      const float* r = placeDesc(fix.heading_place);
-      const size_t d = static_cast<size_t>(dim());
-      std::vector<std::pair<float, int>> minima;
-      const int m = static_cast<int>(q.size());
-      std::vector<float> c(m, std::numeric_limits<float>::infinity());
-      for (int k = 0; k < m; ++k) {
-        if (!q[k].empty()) c[k] = vision::meanAbsDiff(q[k].data(), r, d);
-      }
-      for (int k = 0; k < m; ++k) {
-        if (!std::isfinite(c[k])) continue;
-        int a = k - 1, b = k + 1;  // nearest evaluated neighbours
-        while (a >= 0 && !std::isfinite(c[a])) --a;
-        while (b < m && !std::isfinite(c[b])) ++b;
-        if ((a < 0 || c[a] >= c[k]) && (b >= m || c[b] >= c[k])) minima.emplace_back(c[k], k);
-      }
-      std::sort(minima.begin(), minima.end());
-      for (const auto& [cost, k] : minima) {
-        if (static_cast<int>(seeds.size()) >= params_.parallax_seeds) break;
-        bool apart = true;
-        for (double s : seeds) {
-          apart = apart && std::abs(offsets_deg_[k] - s) > params_.parallax.yaw_half_range_deg;
-        }
-        if (apart) seeds.push_back(offsets_deg_[k]);
-      }
-    }
-    ParallaxHeading best;
-    for (double s : seeds) {
-      const ParallaxHeading ph =
-          parallaxHeading(*levels, route_.geom, warp_, route_.hogOf(fix.heading_place),
-                          route_.invDepthOf(fix.heading_place), s, params_.parallax);
-      if (ph.valid && (!best.valid || ph.cost < best.cost)) best = ph;
-    }
-    if (best.valid) {
-      fix.heading_deg = best.yaw_deg;
-      fix.parallax = true;
-      fix.lateral_m = best.lateral_m;
     }
   }
 }
@@ -278,7 +309,14 @@ RouteFix RouteLocalizer::headingAt(const cv::Mat& image, int place) {
   RouteFix fix;
   fix.place = place;
   fix.heading_place = place;
-  heading(q, levels ? &*levels : nullptr, fix);
+  // This place's view only (no neighbours), for diagnostics at a given place.
+  const HeadingFit f = fitHeading(q, levels ? &*levels : nullptr, place);
+  fix.heading_valid = f.valid;
+  fix.heading_deg = f.heading_deg;
+  fix.rotation_heading_deg = f.rotation_heading_deg;
+  fix.parallax = f.parallax;
+  fix.lateral_m = f.lateral_m;
+  fix.heading_cost = f.cost;
   return fix;
 }
 

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
+#include <cstring>
 #include <opencv2/imgproc.hpp>
 #if defined(__SSE2__)
 #include <emmintrin.h>
@@ -56,9 +57,22 @@ HogGradients computeHogGradients(const cv::Mat& image, const HogParams& params) 
     float* ox = gx.ptr<float>(y);
     float* oy = gy.ptr<float>(y);
     ox[0] = r[std::min(1, w - 1)] - r[0];
-    for (int x = 1; x + 1 < w; ++x) ox[x] = r[x + 1] - r[x - 1];
+    int x = 1;
+#if defined(__SSE2__)
+    // Four pixels per step (-O2 leaves these loops scalar).
+    for (; x + 5 <= w; x += 4) {
+      _mm_storeu_ps(ox + x, _mm_sub_ps(_mm_loadu_ps(r + x + 1), _mm_loadu_ps(r + x - 1)));
+    }
+#endif
+    for (; x + 1 < w; ++x) ox[x] = r[x + 1] - r[x - 1];
     if (w > 1) ox[w - 1] = r[w - 1] - r[w - 2];
-    for (int x = 0; x < w; ++x) oy[x] = dn[x] - up[x];
+    x = 0;
+#if defined(__SSE2__)
+    for (; x + 4 <= w; x += 4) {
+      _mm_storeu_ps(oy + x, _mm_sub_ps(_mm_loadu_ps(dn + x), _mm_loadu_ps(up + x)));
+    }
+#endif
+    for (; x < w; ++x) oy[x] = dn[x] - up[x];
   }
   cv::cartToPolar(gx, gy, mag, ang, false);
   const float pi = static_cast<float>(M_PI);
@@ -66,7 +80,39 @@ HogGradients computeHogGradients(const cv::Mat& image, const HogParams& params) 
     const float* m = mag.ptr<float>(y);
     const float* a = ang.ptr<float>(y);
     const size_t row = static_cast<size_t>(y) * w;
-    for (int x = 0; x < w; ++x) {
+    int x = 0;
+#if defined(__SSE2__)
+    // The scalar loop below, four pixels per step, with the same float operations (so the
+    // same votes bit for bit).
+    const __m128 vpi = _mm_set1_ps(pi), vbw = _mm_set1_ps(bin_width);
+    const __m128 half = _mm_set1_ps(0.5f), one = _mm_set1_ps(1.0f), zero_ps = _mm_setzero_ps();
+    const __m128i vnb = _mm_set1_epi32(nb), ione = _mm_set1_epi32(1);
+    const __m128i izero = _mm_setzero_si128();
+    for (; x + 4 <= w; x += 4) {
+      const size_t i = row + x;
+      const __m128 mv = _mm_loadu_ps(m + x);
+      __m128 an = _mm_loadu_ps(a + x);
+      an = _mm_sub_ps(an, _mm_and_ps(_mm_cmpge_ps(an, vpi), vpi));
+      an = _mm_andnot_ps(_mm_cmpge_ps(an, vpi), an);
+      const __m128 pos = _mm_sub_ps(_mm_div_ps(an, vbw), half);
+      const __m128i b0 = _mm_sub_epi32(_mm_cvttps_epi32(_mm_add_ps(pos, one)), ione);
+      const __m128 frac = _mm_sub_ps(pos, _mm_cvtepi32_ps(b0));
+      const __m128 keep = _mm_cmpgt_ps(mv, zero_ps);  // !zero
+      const __m128i keepi = _mm_castps_si128(keep);
+      // b0 < 0 ? b0 + nb : b0; b0 + 1 >= nb ? b0 + 1 - nb : b0 + 1.
+      const __m128i b0w = _mm_add_epi32(b0, _mm_and_si128(_mm_cmplt_epi32(b0, izero), vnb));
+      const __m128i b1 = _mm_add_epi32(b0, ione);
+      const __m128i b1w = _mm_sub_epi32(b1, _mm_andnot_si128(_mm_cmplt_epi32(b1, vnb), vnb));
+      const __m128i p0 = _mm_and_si128(b0w, keepi), p1 = _mm_and_si128(b1w, keepi);
+      const __m128i bytes = _mm_packus_epi16(_mm_packs_epi32(p0, p1), izero);
+      const int32_t lo = _mm_cvtsi128_si32(bytes), hi = _mm_cvtsi128_si32(_mm_srli_si128(bytes, 4));
+      std::memcpy(&out.b0[i], &lo, 4);
+      std::memcpy(&out.b1[i], &hi, 4);
+      _mm_storeu_ps(&out.w0[i], _mm_and_ps(keep, _mm_mul_ps(mv, _mm_sub_ps(one, frac))));
+      _mm_storeu_ps(&out.w1[i], _mm_and_ps(keep, _mm_mul_ps(mv, frac)));
+    }
+#endif
+    for (; x < w; ++x) {
       const size_t i = row + x;
       float an = a[x];  // [0, 2 pi) -> unsigned orientation in [0, pi)
       an = an >= pi ? an - pi : an;

@@ -323,6 +323,21 @@ TEST(RouteHeading, WideQueryCameraFindsTurnAcrossScanRange) {
     EXPECT_EQ(matched, static_cast<int>(panos.size())) << "turn " << turn;
     EXPECT_EQ(heading_ok, static_cast<int>(panos.size())) << "turn " << turn;
   }
+  // Fitting the heading to the neighbours' views as well keeps each frame's own view (the
+  // others are other scenes and fit worse) and its heading.
+  {
+    RouteLocalizerParams lp;
+    lp.seq.ds = 2;
+    lp.match_offset_stride = 1;
+    lp.heading_fit_neighbours = 1;
+    RouteLocalizer loc(r, lp);
+    loc.setQueryCamera(wide);
+    for (size_t i = 0; i < panos.size(); ++i) {
+      const RouteFix f = loc.process(cylinderView(panos[i], wide, -12.0), static_cast<int>(i));
+      EXPECT_EQ(f.heading_place, static_cast<int>(i));
+      EXPECT_NEAR(f.heading_deg, 12.0, 2.0);
+    }
+  }
   // A query camera too narrow for the recorded view is an input error.
   RouteLocalizer narrow(r, RouteLocalizerParams{});
   narrow.setQueryCamera(cameraWithHfov(20.0));
@@ -462,6 +477,39 @@ TEST(RouteHeading, QueryLevelsAreAreaAverages) {
   EXPECT_EQ(v.height, levels.at(0).rows);
 }
 
+// The parallax scan's packed votes, computed for growing rectangles (strips added at odd
+// offsets, SSE and scalar tails), equal the whole level's votes bit for bit.
+TEST(RouteHeading, PackedVotesOfRectanglesEqualTheWholeLevels) {
+  cv::Mat grey;
+  cv::cvtColor(scene(640, 480, 9), grey, cv::COLOR_BGR2GRAY);
+  ViewWarp w;
+  w.query_width = 640;
+  w.query_height = 480;
+  w.pre_scale = 0.58;
+  QueryLevels levels(grey, w);
+  const wayfinder::vision::HogParams hog;
+  const wayfinder::vision::HogGradients& whole = levels.votes(0, hog);
+  const std::vector<cv::Rect> needs = {cv::Rect(101, 57, 33, 21), cv::Rect(90, 40, 10, 80),
+                                       cv::Rect(0, 0, 5, 3), cv::Rect(300, 200, 200, 200)};
+  cv::Rect covered;
+  for (const cv::Rect& need : needs) {
+    const LevelVotes& lv = levels.packedVotes(0, hog, need);
+    const cv::Rect in_level = need & cv::Rect(0, 0, lv.width, lv.height);
+    ASSERT_EQ(lv.valid & in_level, in_level);
+    covered = covered.empty() ? in_level : (covered | in_level);
+    int wrong = 0;
+    for (int y = covered.y; y < covered.br().y; ++y) {
+      for (int x = covered.x; x < covered.br().x; ++x) {
+        const size_t i = static_cast<size_t>(y) * lv.width + x;
+        const PackedVote& p = lv.v[i];
+        wrong += p.b0 != whole.b0[i] || p.b1 != whole.b1[i] || p.w0 != whole.w0[i] ||
+                 p.w1 != whole.w1[i];
+      }
+    }
+    EXPECT_EQ(wrong, 0) << "after rectangle " << need;
+  }
+}
+
 // The speed-model options of the localizer say what is wrong; the default is the start-up
 // phase (a weaker step penalty while the window fills) without the online speed estimate.
 TEST(RouteLocalizerParams, SpeedModelOptionsAreChecked) {
@@ -478,6 +526,12 @@ TEST(RouteLocalizerParams, SpeedModelOptionsAreChecked) {
   p = RouteLocalizerParams{};
   p.parallax_seeds = 0;
   EXPECT_NE(p.validate().find("parallax_seeds"), std::string::npos);
+  p = RouteLocalizerParams{};
+  p.heading_fit_neighbours = -1;
+  EXPECT_NE(p.validate().find("heading_fit_neighbours"), std::string::npos);
+  p = RouteLocalizerParams{};
+  p.parallax.soft_yaw = -1.0;
+  EXPECT_NE(p.validate().find("soft"), std::string::npos);
   p = RouteLocalizerParams{};
   p.seq.dp.speed = -1.0f;
   EXPECT_NE(p.validate().find("speed"), std::string::npos);

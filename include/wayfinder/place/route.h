@@ -10,6 +10,7 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <opencv2/core/mat.hpp>
+#include <memory>
 #include <optional>
 #include <string>
 #include <utility>
@@ -82,6 +83,18 @@ struct ViewWarp {
 };
 /// Half-octave level (0..4) to sample a view turned by yaw_deg from (see ViewWarp::level).
 int viewWarpLevel(double yaw_deg);
+/// HOG votes of one pixel packed together (two bins and their weights), so that a gather
+/// of a pixel's votes reads one place in memory.
+struct PackedVote {
+  float w0 = 0.0f, w1 = 0.0f;  ///< magnitude-weighted votes
+  uint8_t b0 = 0, b1 = 0;      ///< their bins
+};
+/// Packed votes of a query level, valid inside `valid` (level pixels); elsewhere undefined.
+struct LevelVotes {
+  int width = 0, height = 0, bins = 0;  ///< level size, px; orientation bins
+  cv::Rect valid;                       ///< pixels whose votes are computed
+  std::unique_ptr<PackedVote[]> v;      ///< width * height, row-major
+};
 /// A query image prepared for resampling: grey, area-averaged to the warp's half-octave
 /// levels (built when first needed). Not thread-safe.
 class QueryLevels {
@@ -90,19 +103,19 @@ class QueryLevels {
   /// The query at level l (0..4): resized by pre_scale * 2^(-l/2).
   const cv::Mat& at(int l);
   /// HOG votes (per-pixel orientation bins and weights) of the whole level l, computed when
-  /// first asked for (the parallax scan samples them instead of taking each candidate's
-  /// gradients).
+  /// first asked for.
   const vision::HogGradients& votes(int l, const vision::HogParams& hog);
-  /// The same, with (at least) the rows y0..y1 (clamped to the level) computed; other rows
-  /// may still be zero votes.
-  const vision::HogGradients& votes(int l, const vision::HogParams& hog, int y0, int y1);
+  /// Packed votes of level l with (at least) the pixels of `need` computed (clamped to the
+  /// level; equal to the whole level's votes there): the parallax scan samples them instead
+  /// of taking each candidate's gradients. Grows the computed rectangle as needed.
+  const LevelVotes& packedVotes(int l, const vision::HogParams& hog, cv::Rect need);
 
  private:
   cv::Mat grey_;
   double pre_scale_;
   std::vector<cv::Mat> levels_;
   std::vector<vision::HogGradients> votes_;
-  std::vector<std::pair<int, int>> rows_;  // per level: rows [first, second) of votes_ computed
+  std::vector<LevelVotes> packed_;
 };
 /// Maps for `yaw_deg` offsets of a query camera (intrinsics scaled to width x height) into
 /// the route's HOG view (`thumb` false; one extra column each side for the gradients) or
@@ -136,6 +149,10 @@ struct ParallaxScanParams {
   /// the level taken once) instead of from the candidate view resampled and differentiated
   /// (false; about 10 times the cost).
   bool sampled_votes = true;
+  /// > 0: the yaw is the soft minimum of the yaw profile (each grid yaw's lowest cost over
+  /// the offsets): weights exp(-(c - c_min) / (soft_yaw * c_min)); 0: the best candidate's
+  /// yaw with a parabolic sub-step.
+  double soft_yaw = 0.0;
   /// Empty when valid; otherwise what is wrong.
   std::string validate() const;
 };

@@ -9,6 +9,7 @@
 #include <wayfinder/place/route.h>
 #include <wayfinder/place/seqslam.h>
 #include <opencv2/core/mat.hpp>
+#include <limits>
 #include <optional>
 #include <string>
 #include <vector>
@@ -40,6 +41,14 @@ struct RouteLocalizerParams {
   /// frame resembles most (smallest difference; neighbours of a sequence match are often
   /// nearer the walker); 0: the matched place's.
   int heading_neighbours = 0;
+  /// The heading is fitted (rotation scan, then the parallax scan) to the views of the
+  /// heading place and of this many places each side of it; the best fit (lowest HOG cost)
+  /// gives the heading and the place it refers to (a sequence match is often one place off,
+  /// and a view 1 m away fits worse). 0: the heading place's view only.
+  int heading_fit_neighbours = 0;
+  /// A neighbour's fit replaces the heading place's only when its cost is lower by this
+  /// fraction.
+  float heading_fit_margin = 0.0f;
   int prob_radius = 2;          ///< belief summed over +-this many places for "probability"
   bool start_at_first = false;  ///< prior: the walker starts at the first place (route start)
   int start_spread = 3;         ///< with start_at_first: prior uniform over this many places
@@ -74,6 +83,7 @@ struct RouteFix {
   double rotation_heading_deg = 0.0;  ///< the rotation-only scan's heading (before parallax)
   bool parallax = false;              ///< heading_deg came from the parallax-aware scan
   double lateral_m = 0.0;             ///< with parallax: estimated offset right of the route
+  float heading_cost = 0.0f;          ///< HOG difference of the heading's best fit
   double process_ms = 0.0;            ///< wall time of process() for this frame, ms
 };
 
@@ -104,8 +114,9 @@ class RouteLocalizer {
   double headingTo(const std::vector<std::vector<float>>& query_descs, int place,
                    bool* valid) const;
   /// The heading (rotation-only scan, then the parallax-aware one when the route has depth)
-  /// of `image` against `place`, as process() computes it for the matched place; for
-  /// diagnostics (e.g. at the true place). Does not change the localizer's state.
+  /// of `image` fitted to `place`'s view only (no neighbours), as process() fits it to the
+  /// heading place; for diagnostics (e.g. at the true place). Does not change the
+  /// localizer's state.
   RouteFix headingAt(const cv::Mat& image, int place);
   /// Largest scan offset (degrees) for which a view fits in `query_descs`.
   double headingRange(const std::vector<std::vector<float>>& query_descs) const;
@@ -127,6 +138,14 @@ class RouteLocalizer {
   const float* placeDesc(int i) const;
   void prepare(const cv::Mat& image);
   std::vector<uint8_t> matchingOffsets() const;
+  // The heading fitted to one place's view: rotation scan, then the parallax-aware scan.
+  struct HeadingFit {
+    bool valid = false;
+    double heading_deg = 0.0, rotation_heading_deg = 0.0, lateral_m = 0.0;
+    bool parallax = false;
+    float cost = std::numeric_limits<float>::infinity();  // HOG difference of the best fit
+  };
+  HeadingFit fitHeading(std::vector<std::vector<float>>& q, QueryLevels* levels, int place) const;
   void heading(std::vector<std::vector<float>>& q, QueryLevels* levels, RouteFix& fix) const;
   int dim() const;
 };
