@@ -759,7 +759,10 @@ void InstructionEngine::guideOnRoute(const PlanPose& pose, const RouteProjection
       std::none_of(cands->begin(), cands->end(),
                    [](const Candidate& c) { return !c.event.text.empty(); });
   if (leg_pending_ && (free || hazards_hold)) {
-    const bool orient = orient_next_leg_;
+    // Where to face first: on the first leg and after a re-plan, and whenever the user does
+    // not face along the leg (a turn over-rotated, a shelf end followed).
+    const bool orient =
+        orient_next_leg_ || std::abs(wrapAngle(proj.direction - pose.yaw)) > p_.correct_deg * kDeg;
     leg_pending_ = false;
     orient_next_leg_ = false;
     leg_start_s_ = s_;

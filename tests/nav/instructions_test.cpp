@@ -789,3 +789,28 @@ TEST(InstructionEngine, ArrivalCutsOffAnOffRouteMessageNearTheDestination) {
   EXPECT_LT(arr->first, 2.5) << log;
   EXPECT_TRUE(arr->second.interrupt) << log;
 }
+
+TEST(InstructionEngine, ALegStartsWithWhereToFaceWhenTheUserDoesNotFaceAlongIt) {
+  // Past the turn the user walks up the new leg (north) but faces 50 deg left of it (an
+  // over-rotated turn, a shelf end followed): the leg's message first says where to face.
+  // Facing along it, the same walk gets the plain leg.
+  for (double off_deg : {50.0, 0.0}) {
+    InstructionParams p;
+    p.preview = false;
+    InstructionEngine engine(lRoute(), p);
+    std::optional<GuidanceEvent> leg;
+    for (int i = 0; i <= 260 && !leg; ++i) {
+      const double t = i * 0.1, s = std::min(i * 0.1, 25.0);
+      PlanPose pose;
+      pose.p = s <= 20 ? Eigen::Vector2d(s, 0) : Eigen::Vector2d(20, s - 20);
+      pose.yaw = s <= 20.5 ? 0.0 : (90.0 + off_deg) * std::numbers::pi / 180.0;
+      for (const auto& e : engine.update(pose, secondsToNs(t)))
+        if (e.kind == EventKind::kLeg && t > 5) leg = e;
+    }
+    ASSERT_TRUE(leg) << off_deg;
+    if (off_deg > 0)
+      EXPECT_EQ(leg->text.rfind("Slight right, then go straight", 0), 0u) << leg->text;
+    else
+      EXPECT_EQ(leg->text.rfind("Go straight", 0), 0u) << leg->text;
+  }
+}
