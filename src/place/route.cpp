@@ -516,7 +516,8 @@ ParallaxHeading parallaxHeading(QueryLevels& levels, const RouteGeometry& g, con
   cv::Mat mx(oh, ow, CV_32F), my(oh, ow, CV_32F), view;
   const int cs = g.hog.cell_size, nb = g.hog.bins;
   const int cell_rows = g.desc_height / cs, cell_cols = g.desc_width / cs;
-  std::vector<float> hist;  // sampled votes: a candidate's cell histograms
+  std::vector<float> hist;     // sampled votes: a candidate's cell histograms
+  std::vector<int32_t> index;  // ... and the level pixel of each view pixel of a row
   ParallaxHeading best;
   // Projection of one candidate's view pixels into its level (mx, my); false when the moved
   // view leaves the query. *level and the sampled level pixels' rectangle are set.
@@ -580,15 +581,37 @@ ParallaxHeading parallaxHeading(QueryLevels& levels, const RouteGeometry& g, con
       const int lw = lv.width, lh = lv.height;
       const PackedVote* votes = lv.v.get();
       hist.assign(static_cast<size_t>(cell_rows) * cell_cols * nb, 0.0f);
+      const int row_px = cell_cols * cs;
+      index.resize(static_cast<size_t>(row_px));
       for (int v = 0; v < cell_rows * cs; ++v) {
         const float* mxr = mx.ptr<float>(v) + 1;
         const float* myr = my.ptr<float>(v) + 1;
+        // Nearest level pixel of each view pixel (x + 0.5 truncated, clamped to the level).
+        int u = 0;
+#if defined(__SSE2__)
+        const __m128 hf = _mm_set1_ps(0.5f), vlw = _mm_set1_ps(static_cast<float>(lw));
+        const __m128i xmax = _mm_set1_epi32(lw - 1), ymax = _mm_set1_epi32(lh - 1);
+        for (; u + 4 <= row_px; u += 4) {
+          __m128i xi = _mm_cvttps_epi32(_mm_add_ps(_mm_loadu_ps(mxr + u), hf));
+          __m128i yi = _mm_cvttps_epi32(_mm_add_ps(_mm_loadu_ps(myr + u), hf));
+          const __m128i xo = _mm_cmpgt_epi32(xi, xmax), yo = _mm_cmpgt_epi32(yi, ymax);
+          xi = _mm_or_si128(_mm_andnot_si128(xo, xi), _mm_and_si128(xo, xmax));
+          yi = _mm_or_si128(_mm_andnot_si128(yo, yi), _mm_and_si128(yo, ymax));
+          // y * lw + x in floats: exact below 2^24 pixels.
+          const __m128 f = _mm_add_ps(_mm_mul_ps(_mm_cvtepi32_ps(yi), vlw), _mm_cvtepi32_ps(xi));
+          _mm_storeu_si128(reinterpret_cast<__m128i*>(&index[u]), _mm_cvttps_epi32(f));
+        }
+#endif
+        for (; u < row_px; ++u) {
+          const int xi = std::min(static_cast<int>(mxr[u] + 0.5f), lw - 1);
+          const int yi = std::min(static_cast<int>(myr[u] + 0.5f), lh - 1);
+          index[u] = yi * lw + xi;
+        }
         float* cells = &hist[static_cast<size_t>(v / cs) * cell_cols * nb];
-        for (int c = 0; c < cell_cols; ++c, cells += nb) {
-          for (int u = c * cs; u < (c + 1) * cs; ++u) {
-            const int xi = std::min(static_cast<int>(mxr[u] + 0.5f), lw - 1);
-            const int yi = std::min(static_cast<int>(myr[u] + 0.5f), lh - 1);
-            const PackedVote& pv = votes[static_cast<size_t>(yi) * lw + xi];
+        const int32_t* ix = index.data();
+        for (int c = 0; c < cell_cols; ++c, cells += nb, ix += cs) {
+          for (int k = 0; k < cs; ++k) {
+            const PackedVote& pv = votes[ix[k]];
             cells[pv.b0] += pv.w0;
             cells[pv.b1] += pv.w1;
           }
