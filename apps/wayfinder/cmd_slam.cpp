@@ -376,6 +376,14 @@ void addCommand_slam(CLI::App& app) {
   cmd->add_option("--close-depth", o->tuning.tracker.close_depth_m,
                   "points nearer than this are trusted for keyframe decisions, m")
       ->capture_default_str();
+  cmd->add_option("--occlusion-aware", o->tuning.tracker.occlusion_aware,
+                  "map points behind a moving object on the dynamic mask are occluded: "
+                  "counted as visible only when found (0: always counted, as before)")
+      ->capture_default_str();
+  cmd->add_option("--occlusion-margin", o->tuning.tracker.occlusion_margin_m,
+                  "occluded when the moving surface is nearer than the point by this (or 5 %), "
+                  "m; < 0: any point projecting onto the mask")
+      ->capture_default_str();
   cmd->add_option("--reinit", o->reinit,
                   "on: a loss in unmapped space starts a new map segment after a few frames; "
                   "off: stay lost until relocalization")

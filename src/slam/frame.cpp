@@ -12,6 +12,25 @@ int Frame::numInliers() const {
   return n;
 }
 
+bool Frame::occludedByDynamic(double u, double v, double z, double margin_m) const {
+  if (dynamic_mask.empty()) return false;
+  const int x = static_cast<int>(u), y = static_cast<int>(v);
+  if (x < 0 || y < 0 || x >= dynamic_mask.cols || y >= dynamic_mask.rows ||
+      !dynamic_mask.at<uint8_t>(y, x))
+    return false;
+  if (margin_m < 0 || depth_m.size() != dynamic_mask.size() || depth_m.type() != CV_32FC1)
+    return true;
+  // The window reaches past the mask's dilation onto the moving surface itself.
+  const float nearer = static_cast<float>(z - std::max(margin_m, 0.05 * z));
+  for (int yy = std::max(0, y - 4); yy <= std::min(depth_m.rows - 1, y + 4); yy += 2) {
+    const float* d = depth_m.ptr<float>(yy);
+    const uint8_t* m = dynamic_mask.ptr<uint8_t>(yy);
+    for (int xx = std::max(0, x - 4); xx <= std::min(depth_m.cols - 1, x + 4); xx += 2)
+      if (m[xx] && d[xx] > 0 && d[xx] < nearer) return true;  // NaN compares false
+  }
+  return false;
+}
+
 void Frame::resetMatches() {
   points.assign(features.size(), kNoId);
   outlier.assign(features.size(), 0);

@@ -83,6 +83,12 @@ FrameResult Tracker::track(const FrameInput& in) {
   f.features = extractor_.extract(gray, in.depth_m, camera_,
                                   dynamic.empty() ? cv::Mat() : cv::Mat(dynamic == 0));
   if (filter_) filter_->flagDynamic(in, &f.features);
+  // Kept for local-map tracking: map points behind it are occluded, not missed.
+  if (dynamic.rows == camera_.height && dynamic.cols == camera_.width &&
+      dynamic.type() == CV_8UC1) {
+    f.dynamic_mask = dynamic;
+    f.depth_m = in.depth_m;
+  }
   f.grid = vision::FeatureGrid(f.features, camera_.width, camera_.height);
   f.resetMatches();
   f.global_descriptor = Relocalizer::globalDescriptor(gray);
@@ -463,8 +469,14 @@ bool Tracker::trackLocalMap(Frame* f, int* matches) {
         if (dist < 0.8 * mp->min_distance || dist > 1.2 * mp->max_distance) continue;
         const double view_cos = po.dot(mp->normal) / dist;
         if (view_cos < 0.5) continue;
+        // Behind a moving person: occluded, so only counted as visible if it is found anyway
+        // (the static points behind people would otherwise lose their found ratio in a crowd
+        // and be culled). The search itself is unchanged.
+        const bool occluded =
+            params_.tracker.occlusion_aware &&
+            f->occludedByDynamic(proj.x(), proj.y(), pc.z(), params_.tracker.occlusion_margin_m);
         const int level = mp->predictLevel(dist, log_sf, levels);
-        ++mp->visible;
+        if (!occluded) ++mp->visible;
         double radius = (view_cos > 0.998 ? 2.5 : 4.0) * params_.tracker.local_map_window_px / 4.0 *
                         std::sqrt(level_sigma2_[level]);
         if (after_reloc) radius *= 2.5;
@@ -491,6 +503,7 @@ bool Tracker::trackLocalMap(Frame* f, int* matches) {
         if (best >= best_dist[best_j]) continue;
         best_dist[best_j] = best;
         f->points[best_j] = p;
+        if (occluded) ++mp->visible;
       }
     }
   }

@@ -183,3 +183,99 @@ TEST(Tracking, DynamicMaskKeepsFeaturesOutOfTheMap) {
   EXPECT_GT(total, 100);
   EXPECT_EQ(left, 0);
 }
+
+namespace {
+
+// From the second frame on, the left third of the image is "a person passing in front": the
+// filter's mask keeps extraction off it, so nothing there can be found.
+class PassingPersonFilter : public FeatureFilter {
+ public:
+  cv::Mat dynamicMask(const FrameInput& input) override {
+    cv::Mat mask(input.rgb.rows, input.rgb.cols, CV_8UC1, cv::Scalar(0));
+    if (calls_++ > 0) mask(cv::Rect(0, 0, input.rgb.cols / 3, input.rgb.rows)).setTo(255);
+    return mask;
+  }
+  void flagDynamic(const FrameInput& input, vision::Features* features) override {
+    (void)input;
+    (void)features;
+  }
+
+ private:
+  int calls_ = 0;
+};
+
+struct Occluded {
+  int behind = 0;          // first keyframe's points that end up behind the mask
+  int max_visible = 0;     // their largest `visible` count at the end
+  int max_found = 0;       // ... and `found` count
+  int others_visible = 0;  // largest `visible` count of the first keyframe's other points
+};
+
+// `person`: a flat grey figure 0.6 m from the camera fills the masked third of the image; false:
+// the mask covers the static scene itself (nothing in front of its points).
+Occluded runBehindPassingPerson(bool occlusion_aware, bool person, int frames) {
+  const auto& r = sequence();
+  SlamParams p;
+  p.tracker.occlusion_aware = occlusion_aware;
+  SlamSystem slam(p, PinholeCamera{}, {}, std::make_shared<PassingPersonFilter>());
+  for (int i = 0; i < frames; ++i) {
+    cv::Mat rgb = r.rgb[i].clone(), depth = r.depth[i].clone();
+    if (person && i > 0) {
+      const cv::Rect third(0, 0, rgb.cols / 3, rgb.rows);
+      rgb(third).setTo(cv::Scalar(128, 128, 128));
+      depth(third).setTo(0.6f);
+    }
+    EXPECT_TRUE(slam.process(input(i, rgb, depth)).tracked) << i;
+  }
+  slam.finish();
+  const io::Trajectory est = slam.trajectory();
+  auto lk = slam.map().lock();
+  const KeyFrame* kf = slam.map().keyFrame(slam.map().keyFrameIds().front());
+  // Where each of its points projects in the masked frames (the camera moves).
+  const PinholeCamera cam;
+  const double edge = cam.width / 3.0;
+  Occluded out;
+  for (PointId id : kf->points) {
+    const MapPoint* mp = id == kNoId ? nullptr : slam.map().point(id);
+    if (!mp) continue;
+    double u_min = 1e9, u_max = -1e9;
+    for (size_t i = 1; i < est.size(); ++i) {
+      const Eigen::Vector3d pc = est[i].T_world_body.inverse() * mp->p_world;
+      const double u = pc.z() > 0 ? cam.fx * pc.x() / pc.z() + cam.cx : -1e9;
+      u_min = std::min(u_min, u);
+      u_max = std::max(u_max, u);
+    }
+    if (u_min > 0 && u_max < edge - 10) {  // behind the mask in every masked frame
+      ++out.behind;
+      out.max_visible = std::max(out.max_visible, mp->visible);
+      out.max_found = std::max(out.max_found, mp->found);
+    } else if (u_min > edge + 10 && u_max < cam.width) {
+      out.others_visible = std::max(out.others_visible, mp->visible);
+    }
+  }
+  return out;
+}
+
+}  // namespace
+
+// Static map points hidden behind a moving person (on the filter's mask, behind the person's
+// depth) are occluded, not missing: they are not counted as visible unless found, so they
+// do not lose their found/visible ratio, by which young points are culled. Counted as
+// visible (the old behaviour), every hidden frame counts against them. Points on the masked
+// surface itself (nothing nearer in front of them) still count as visible and missed.
+TEST(Tracking, PointsBehindAMovingPersonAreNotCountedVisible) {
+  constexpr int kRun = 12;
+  const Occluded aware = runBehindPassingPerson(true, true, kRun);
+  const Occluded naive = runBehindPassingPerson(false, true, kRun);
+  const Occluded uncovered = runBehindPassingPerson(true, false, kRun);
+  ASSERT_GT(aware.behind, 50);
+  EXPECT_EQ(aware.behind, naive.behind);
+  EXPECT_EQ(aware.max_visible, 1);  // as created: never predicted visible behind the person
+  EXPECT_EQ(aware.max_found, 1);    // and never matched there
+  EXPECT_GE(naive.max_visible, kRun - 2);
+  EXPECT_EQ(naive.max_found, 1);
+  EXPECT_GE(uncovered.max_visible, kRun - 2);
+  EXPECT_EQ(uncovered.max_found, 1);
+  // The visible points of the same keyframe are still counted as before.
+  EXPECT_GE(aware.others_visible, 2);
+}

@@ -32,9 +32,19 @@ struct Frame {
   cv::Mat global_descriptor;     ///< appearance descriptor (see Relocalizer)
   KeyFrameId ref_kf = kNoId;     ///< reference keyframe (most shared points)
   bool new_segment = false;      ///< its keyframe starts a new map segment (re-initialization)
+  /// The feature filter's mask (CV_8U image size, non-zero on moving objects), or empty, and
+  /// the frame's depth (CV_32F metres, may be empty): a map point that projects onto the mask
+  /// behind the moving object's surface is occluded, not missing (see occludedByDynamic).
+  cv::Mat dynamic_mask, depth_m;
 
   /// Number of keypoints with a map point that is not an outlier.
   int numInliers() const;
+  /// True when pixel (u, v) is on dynamic_mask and a moving surface there (depth within 4 px
+  /// on the mask) is nearer than depth z by more than max(margin_m, 5 % of z): a static point
+  /// at depth z is hidden behind it. Without depth (or margin_m < 0), the mask alone decides. A
+  /// point on the masked surface itself (e.g. mapped on a person who has since moved) is not
+  /// occluded.
+  bool occludedByDynamic(double u, double v, double z, double margin_m) const;
   /// Clears associations (keeps features).
   void resetMatches();
 };

@@ -33,6 +33,14 @@ struct TrackerParams {
   double keyframe_ref_ratio = 0.75;   ///< new keyframe when inliers < ratio * reference's points
   int keyframe_close_tracked = 100;   ///< ... or fewer tracked close points than this
   int keyframe_close_untracked = 70;  ///< ... while this many close ones are untracked
+  /// Map points projecting onto the frame's dynamic mask behind the moving surface there (by
+  /// more than occlusion_margin_m or 5 % of their depth) are occluded: searched as usual, but
+  /// counted as visible only when found (else, in a crowd, the static points behind people
+  /// lose their found ratio and are culled). Points on the masked surface itself (mapped on a
+  /// person who moved) still count against themselves. false: every point counted as visible.
+  /// occlusion_margin_m < 0: the mask alone decides (any point projecting onto it).
+  bool occlusion_aware = true;
+  double occlusion_margin_m = 0.10;
   /// Threaded mode: while a map segment has at most this many keyframes, tracking waits for
   /// each keyframe's mapping (culling, triangulation, fusion, local BA) before the next
   /// frame, as in sequential mode. A young map is too thin to track against before its newest
