@@ -25,12 +25,15 @@ struct LocalizeOptions {
   double tolerance_m = 0.2;
   int64_t max_frames = -1;
   bool quiet = false;
+  bool depth = true;
 };
 
 // T_gt_map: the rigid transform that best aligns the map's keyframe positions with their
 // ground truth in the map's own recording (all keyframes with ground truth, least squares),
 // so the figures measure the map's accuracy over the whole route, not at one keyframe.
-std::optional<wayfinder::SE3> mapToGroundTruth(const wayfinder::map::MapData& m) {
+// `kf_gt` receives each keyframe's true pose (by keyframe id).
+std::optional<wayfinder::SE3> mapToGroundTruth(const wayfinder::map::MapData& m,
+                                               std::map<int64_t, wayfinder::SE3>* kf_gt) {
   auto it = m.meta.find("dataset");
   if (it == m.meta.end() || !std::filesystem::is_directory(it->second)) return std::nullopt;
   const auto ds = wayfinder::io::TumDataset::open(it->second);
@@ -42,6 +45,7 @@ std::optional<wayfinder::SE3> mapToGroundTruth(const wayfinder::map::MapData& m)
   for (const auto& kf : m.keyframes) {
     auto g = gt.find(kf.t_ns);
     if (g == gt.end()) continue;
+    (*kf_gt)[kf.id] = g->second;
     if (!first) first = g->second * kf.T_world_cam.inverse();
     est.push_back(kf.T_world_cam.translation());
     truth.push_back(g->second.translation());
@@ -69,10 +73,14 @@ void addCommand_localize(CLI::App& app) {
   cmd->add_option("--tolerance", o->tolerance_m, "Counted as correct within this, m")
       ->capture_default_str();
   cmd->add_option("--max-frames", o->max_frames, "Stop after this many frames");
+  cmd->add_flag("--depth,!--no-depth", o->depth,
+                "Refine each pose with the recording's depth (the default; --no-depth: PnP only)");
   cmd->add_flag("--quiet", o->quiet, "No progress");
   cmd->callback([o] {
     wayfinder::map::MapData m = wayfinder::map::loadMap(o->map);
-    const auto T_gt_map = mapToGroundTruth(m);
+    std::map<int64_t, wayfinder::SE3> kf_gt, kf_est;
+    const auto T_gt_map = mapToGroundTruth(m, &kf_gt);
+    for (const auto& kf : m.keyframes) kf_est[kf.id] = kf.T_world_cam;
     wayfinder::map::MapLocalizer loc(std::move(m));
     const auto ds = wayfinder::io::TumDataset::open(o->dataset);
     const wayfinder::vision::OrbExtractor orb;
@@ -84,15 +92,16 @@ void addCommand_localize(CLI::App& app) {
     size_t n = ds.frames().size();
     if (o->max_frames >= 0) n = std::min(n, static_cast<size_t>(o->max_frames));
     wayfinder::io::Trajectory traj;
-    int localized = 0, with_gt = 0, within = 0;
+    int localized = 0, with_gt = 0, within = 0, within_local = 0;
     double first_fix_s = -1;
     wayfinder::ProgressReporter bar("localize", static_cast<int64_t>(n),
                                     o->quiet ? nullptr : stderr);
     for (size_t i = 0; i < n; ++i) {
       const auto& fr = ds.frames()[i];
-      const auto f = orb.extract(ds.loadRgb(i), cv::Mat(), ds.camera());
-      const auto r = loc.localize(f.keypoints, f.descriptors, ds.camera());
-      double err = -1;
+      const auto f =
+          orb.extract(ds.loadRgb(i), o->depth ? ds.loadDepth(i) : cv::Mat(), ds.camera());
+      const auto r = loc.localize(f, ds.camera());
+      double err = -1, err_local = -1;
       if (r.localized) {
         ++localized;
         traj.push_back({fr.t_ns, r.T_world_cam});
@@ -100,10 +109,18 @@ void addCommand_localize(CLI::App& app) {
         if (T_gt_map && fr.T_world_cam_gt)
           err =
               ((*T_gt_map * r.T_world_cam).translation() - fr.T_world_cam_gt->translation()).norm();
+        // The same error seen from the keyframe it localized through (its estimate against its
+        // truth): what localization adds to the map's own error there.
+        const auto g = kf_gt.find(r.keyframe);
+        if (fr.T_world_cam_gt && g != kf_gt.end())
+          err_local = ((kf_est.at(r.keyframe).inverse() * r.T_world_cam).translation() -
+                       (g->second.inverse() * *fr.T_world_cam_gt).translation())
+                          .norm();
       }
       if (T_gt_map && fr.T_world_cam_gt) {
         ++with_gt;
         within += err >= 0 && err <= o->tolerance_m;
+        within_local += err_local >= 0 && err_local <= o->tolerance_m;
       }
       if (status.is_open()) {
         nlohmann::json j = {{"t", wayfinder::nsToSeconds(fr.t_ns)},
@@ -112,6 +129,7 @@ void addCommand_localize(CLI::App& app) {
                             {"matches", r.matches},
                             {"inliers", r.inliers}};
         if (err >= 0) j["error_m"] = err;
+        if (err_local >= 0) j["error_from_keyframe_m"] = err_local;
         status << j.dump() << "\n";
       }
       bar.update(static_cast<int64_t>(i + 1));
@@ -120,11 +138,16 @@ void addCommand_localize(CLI::App& app) {
     wayfinder::io::writeTumTrajectory(o->out, traj);
     std::printf("localized %d of %zu frames (%.1f%%); first fix %.2f s after the start\n",
                 localized, n, n ? 100.0 * localized / n : 0.0, first_fix_s);
-    if (with_gt > 0)
+    if (with_gt > 0) {
       std::printf("within %.2f m of ground truth: %d of %d frames with ground truth (%.1f%%)\n",
                   o->tolerance_m, within, with_gt, 100.0 * within / with_gt);
-    else
+      std::printf(
+          "within %.2f m of ground truth relative to the keyframe localized through (the map's "
+          "error there removed): %d of %d (%.1f%%)\n",
+          o->tolerance_m, within_local, with_gt, 100.0 * within_local / with_gt);
+    } else {
       std::printf("no ground truth comparison (the map's recording or this one lacks it)\n");
+    }
     std::printf("wrote %s\n", o->out.c_str());
   });
 }

@@ -60,9 +60,10 @@ void printLoops(const char* label, const wayfinder::slam::LoopStats& l,
                 const wayfinder::io::TumDataset& ds) {
   std::printf(
       "%sloops: %d keyframes checked, %d consistent candidates, %d closed (%d between map "
-      "segments), %d rejected by geometry, %d by the correction check\n",
+      "segments), %d rejected by geometry, %d by the correction check, %d as no loop (way "
+      "too short for the distance, or no turn)\n",
       label, l.keyframes_checked, l.candidates, l.accepted, l.segments_merged, l.rejected_geometry,
-      l.rejected_correction);
+      l.rejected_correction, l.rejected_no_loop);
   std::map<int64_t, wayfinder::SE3> gt;
   for (const auto& f : ds.frames())
     if (f.T_world_cam_gt) gt[f.t_ns] = *f.T_world_cam_gt;
@@ -95,14 +96,27 @@ void printLoops(const char* label, const wayfinder::slam::LoopStats& l,
     }
     std::printf("\n");
   }
-  int true_refused = 0, false_refused = 0;
-  for (const auto& e : l.refused)
-    if (const auto off = offTruth(e, e.T_cand_kf)) (isTrue(*off) ? true_refused : false_refused)++;
+  // {true, false} among refused candidates.
+  auto countTrue = [&](const std::vector<wayfinder::slam::LoopEvent>& events) {
+    std::pair<int, int> n{0, 0};
+    for (const auto& e : events)
+      if (const auto off = offTruth(e, e.T_cand_kf)) (isTrue(*off) ? n.first : n.second)++;
+    return n;
+  };
+  const auto refused = countTrue(l.refused), no_loops = countTrue(l.no_loops);
+  for (size_t i = 0; i < l.no_loops.size() && i < 10; ++i)
+    if (const auto& e = l.no_loops[i]; const auto off = offTruth(e, e.T_cand_kf))
+      std::printf(
+          "  no loop: keyframe %lld -> %lld, %d inliers, %.1f m apart after %.1f m turning %.0f "
+          "deg; vs truth: edge off %.3f m (%s)\n",
+          static_cast<long long>(e.keyframe), static_cast<long long>(e.candidate), e.inliers,
+          e.separation_m, e.path_m, e.turn_deg, off->first, isTrue(*off) ? "true" : "FALSE");
   if (!gt.empty())
     std::printf(
         "%sloops vs truth (edge within 0.3 m, 3 deg): closed %d true, %d false; refused by the "
-        "correction check %d true, %d false\n",
-        label, true_closed, false_closed, true_refused, false_refused);
+        "correction check %d true, %d false; refused as no loop %d true, %d false\n",
+        label, true_closed, false_closed, refused.first, refused.second, no_loops.first,
+        no_loops.second);
 }
 
 }  // namespace

@@ -1,7 +1,10 @@
 #include <wayfinder/map/map_file_localizer.h>
 
 #include <wayfinder/core/error.h>
+#include <wayfinder/slam/pose_optimizer.h>
+#include <wayfinder/slam/reprojection.h>
 #include <algorithm>
+#include <cmath>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core/eigen.hpp>
 #include <set>
@@ -19,6 +22,7 @@ std::string MapLocalizerParams::validate() const {
   if (min_inliers < 6) os << "min_inliers must be >= 6; ";
   if (!(reprojection_px > 0)) os << "reprojection_px must be > 0; ";
   if (ransac_iterations < 10) os << "ransac_iterations must be >= 10; ";
+  if (!(orb.scale_factor > 1)) os << "orb.scale_factor must be > 1; ";
   return os.str();
 }
 
@@ -60,7 +64,8 @@ std::vector<int64_t> MapLocalizer::covisible(int64_t id, int n) const {
 LocalizationResult MapLocalizer::tryKeyframe(int64_t kf_id,
                                              const std::vector<cv::KeyPoint>& keypoints,
                                              const cv::Mat& descriptors,
-                                             const PinholeCamera& camera) const {
+                                             const PinholeCamera& camera,
+                                             const vision::Features* features) const {
   LocalizationResult res;
   res.keyframe = kf_id;
   // Map points seen by the keyframe and its best neighbours, with the observing descriptor.
@@ -85,6 +90,7 @@ LocalizationResult MapLocalizer::tryKeyframe(int64_t kf_id,
   cv::BFMatcher(cv::NORM_HAMMING).knnMatch(descriptors, map_desc, knn, 2);
   std::vector<cv::Point3f> obj;
   std::vector<cv::Point2f> img;
+  std::vector<int> query;  // keypoint of each match
   std::vector<int> used(pts3.size(), 0);
   for (const auto& m : knn) {
     if (m.empty() || m[0].distance > params_.max_hamming) continue;
@@ -92,6 +98,7 @@ LocalizationResult MapLocalizer::tryKeyframe(int64_t kf_id,
     if (used[static_cast<size_t>(m[0].trainIdx)]++) continue;
     obj.push_back(pts3[static_cast<size_t>(m[0].trainIdx)]);
     img.push_back(keypoints[static_cast<size_t>(m[0].queryIdx)].pt);
+    query.push_back(m[0].queryIdx);
   }
   res.matches = static_cast<int>(obj.size());
   if (res.matches < params_.min_inliers) return res;
@@ -117,15 +124,52 @@ LocalizationResult MapLocalizer::tryKeyframe(int64_t kf_id,
   cv::Rodrigues(rvec, R);
   Eigen::Matrix3d Re;
   cv::cv2eigen(R, Re);
-  const SE3 T_cam_world(
-      SO3(Re), Eigen::Vector3d(tvec.at<double>(0), tvec.at<double>(1), tvec.at<double>(2)));
+  SE3 T_cam_world(SO3(Re),
+                  Eigen::Vector3d(tvec.at<double>(0), tvec.at<double>(1), tvec.at<double>(2)));
+  if (features && params_.use_depth)
+    T_cam_world = refineWithDepth(T_cam_world, obj, query, inliers, *features, camera);
   res.T_world_cam = T_cam_world.inverse();
   res.localized = true;
   return res;
 }
 
+SE3 MapLocalizer::refineWithDepth(const SE3& T_cam_world, const std::vector<cv::Point3f>& obj,
+                                  const std::vector<int>& query, const std::vector<int>& inliers,
+                                  const vision::Features& f, const PinholeCamera& camera) const {
+  const slam::StereoIntrinsics K = slam::stereoIntrinsics(camera, params_.orb);
+  std::vector<slam::PoseObservation> obs;
+  int with_depth = 0;
+  for (int i : inliers) {
+    const auto q = static_cast<size_t>(query[static_cast<size_t>(i)]);
+    const cv::Point3f& p = obj[static_cast<size_t>(i)];
+    slam::PoseObservation o;
+    o.p_world = Eigen::Vector3d(p.x, p.y, p.z);
+    o.uv = f.undist[q];
+    o.has_right = f.depth[q] > 0;
+    o.u_right = o.has_right ? f.u_right[q] : -1.0;
+    o.sigma2 = std::pow(params_.orb.scale_factor, 2.0 * f.keypoints[q].octave);
+    with_depth += o.has_right;
+    obs.push_back(o);
+  }
+  if (with_depth < params_.min_inliers) return T_cam_world;  // no depth to speak of
+  const slam::PoseOptimizationResult r =
+      slam::optimizePose(T_cam_world, obs, K, slam::PoseOptimizerParams{});
+  return r.num_inliers >= params_.min_inliers ? r.T_cam_world : T_cam_world;
+}
+
 LocalizationResult MapLocalizer::localize(const std::vector<cv::KeyPoint>& keypoints,
                                           const cv::Mat& descriptors, const PinholeCamera& camera) {
+  return localize(keypoints, descriptors, camera, nullptr);
+}
+
+LocalizationResult MapLocalizer::localize(const vision::Features& features,
+                                          const PinholeCamera& camera) {
+  return localize(features.keypoints, features.descriptors, camera, &features);
+}
+
+LocalizationResult MapLocalizer::localize(const std::vector<cv::KeyPoint>& keypoints,
+                                          const cv::Mat& descriptors, const PinholeCamera& camera,
+                                          const vision::Features* features) {
   WF_ASSERT(descriptors.rows == static_cast<int>(keypoints.size()),
             "one descriptor row per keypoint");
   std::vector<std::pair<int64_t, double>> tries;
@@ -147,7 +191,7 @@ LocalizationResult MapLocalizer::localize(const std::vector<cv::KeyPoint>& keypo
   }
   LocalizationResult best;
   for (const auto& [kf, score] : tries) {
-    LocalizationResult r = tryKeyframe(kf, keypoints, descriptors, camera);
+    LocalizationResult r = tryKeyframe(kf, keypoints, descriptors, camera, features);
     r.score = score;
     if (r.localized && (!best.localized || r.inliers > best.inliers)) best = r;
     if (best.localized && best.inliers >= 3 * params_.min_inliers) break;  // clearly good

@@ -74,6 +74,8 @@ std::string LoopCloserParams::validate() const {
     os << "loop.max_correction_m and max_correction_ratio must be >= 0; ";
   if (!(max_correction_deg > 0 && max_correction_deg <= 180))
     os << "loop.max_correction_deg must be in (0, 180]; ";
+  if (!(min_path_to_separation >= 0)) os << "loop.min_path_to_separation must be >= 0; ";
+  if (!(min_turn_deg >= 0)) os << "loop.min_turn_deg must be >= 0; ";
   if (essential_min_weight < 1) os << "loop.essential_min_weight must be >= 1; ";
   if (!(loop_edge_weight > 0)) os << "loop.loop_edge_weight must be > 0; ";
   if (!(segment_extra_m >= 0) || !(segment_extra_deg >= 0))
@@ -101,18 +103,22 @@ LoopStats LoopCloser::stats() const {
   return stats_;
 }
 
-double LoopCloser::pathLength(KeyFrameId from, KeyFrameId to) const {
+double LoopCloser::pathLength(KeyFrameId from, KeyFrameId to, double* turn_deg) const {
   // Keyframe ids grow along the trajectory; culled ones are skipped.
   std::vector<KeyFrameId> ids = map_.keyFrameIds();
   std::sort(ids.begin(), ids.end());
-  double len = 0;
+  double len = 0, turn = 0;
   const KeyFrame* prev = nullptr;
   for (KeyFrameId id : ids) {
     if (id < std::min(from, to) || id > std::max(from, to)) continue;
     const KeyFrame* k = map_.keyFrame(id);
-    if (prev) len += (k->centre() - prev->centre()).norm();
+    if (prev) {
+      len += (k->centre() - prev->centre()).norm();
+      turn += rotationDeg(prev->T_cam_world, k->T_cam_world);
+    }
     prev = k;
   }
+  if (turn_deg) *turn_deg = turn;
   return len;
 }
 
@@ -265,8 +271,8 @@ bool LoopCloser::process(KeyFrameId kf) {
   Verification v;
   KeyFrameId accepted = kNoId;
   LoopEvent ev;
-  int rejected_geometry = 0, rejected_correction = 0;
-  std::vector<LoopEvent> refused;
+  int rejected_geometry = 0, rejected_correction = 0, rejected_no_loop = 0;
+  std::vector<LoopEvent> refused, no_loops;
   {
     auto lk = map_.lock();
     if (!map_.keyFrame(kf)) return false;
@@ -291,13 +297,21 @@ bool LoopCloser::process(KeyFrameId kf) {
       ec.inliers = static_cast<int>(vc.matches.size());
       ec.correction_m = (T_world_new.translation() - k->centre()).norm();
       ec.correction_deg = rotationDeg(k->T_cam_world.inverse(), T_world_new);
-      ec.path_m = pathLength(cand, kf);
+      ec.path_m = pathLength(cand, kf, &ec.turn_deg);
       ec.drift_path_m = driftPath(cand, kf);
       ec.merged_segments = k->segment != c->segment;
       ec.t_keyframe_ns = k->t_ns;
       ec.t_candidate_ns = c->t_ns;
       ec.T_cand_kf = c->T_cam_world * T_world_new;
       ec.T_cand_kf_before = c->T_cam_world * k->T_cam_world.inverse();
+      ec.separation_m = ec.T_cand_kf.translation().norm();
+      if ((!ec.merged_segments &&
+           ec.path_m < params_.loop.min_path_to_separation * ec.separation_m) ||
+          ec.turn_deg < params_.loop.min_turn_deg) {
+        ++rejected_no_loop;
+        no_loops.push_back(ec);
+        continue;
+      }
       const double extra_m = ec.merged_segments ? params_.loop.segment_extra_m : 0.0;
       const double extra_deg = ec.merged_segments ? params_.loop.segment_extra_deg : 0.0;
       if (ec.correction_m >
@@ -330,7 +344,9 @@ bool LoopCloser::process(KeyFrameId kf) {
   stats_.candidates += static_cast<int>(candidates.size());
   stats_.rejected_geometry += rejected_geometry;
   stats_.rejected_correction += rejected_correction;
+  stats_.rejected_no_loop += rejected_no_loop;
   stats_.refused.insert(stats_.refused.end(), refused.begin(), refused.end());
+  stats_.no_loops.insert(stats_.no_loops.end(), no_loops.begin(), no_loops.end());
   stats_.detect_ms.push_back(ms);
   if (accepted != kNoId) {
     ev.ms = ms;

@@ -122,3 +122,46 @@ TEST(MapLocalizer, NeedsAPlaceIndex) {
   m.places.clear();
   EXPECT_THROW(wm::MapLocalizer{m}, wayfinder::InputError);
 }
+
+// With 2 px of keypoint noise, PnP alone puts the camera about 2 cm off; the frame's depth
+// (exact, weighted by the sensor noise model: 2.7 cm at 4 m) takes a third of that off.
+TEST(MapLocalizer, DepthRefinesThePose) {
+  const Scene s = makeScene();
+  const wayfinder::PinholeCamera cam;
+  const wm::MapData m = makeMap(s, cam);
+  const wayfinder::vision::OrbExtractorParams orb;
+  double err_pnp = 0, err_depth = 0;
+  int n = 0;
+  for (double x : {0.4, 1.3, 2.2, 2.7}) {
+    const SE3 truth = poseAt(x, 0.05);
+    std::mt19937 noise(static_cast<unsigned>(100 * x));
+    std::normal_distribution<double> px(0.0, 2.0);
+    wayfinder::vision::Features f;
+    const SE3 T_cam_world = truth.inverse();
+    for (size_t i = 0; i < s.points.size(); ++i) {
+      const Eigen::Vector3d pc = T_cam_world * s.points[i];
+      const auto p = cam.project(pc);
+      if (!p || !cam.inImage(*p, 5)) continue;
+      cv::KeyPoint kp(static_cast<float>(p->x() + px(noise)),
+                      static_cast<float>(p->y() + px(noise)), 31.f);
+      kp.octave = 0;
+      f.keypoints.push_back(kp);
+      f.undist.emplace_back(kp.pt.x, kp.pt.y);
+      f.depth.push_back(static_cast<float>(pc.z()));
+      f.u_right.push_back(static_cast<float>(kp.pt.x - orb.baseline_fx / pc.z()));
+      f.descriptors.push_back(s.descriptors.row(static_cast<int>(i)));
+      f.dynamic.push_back(0);
+    }
+    wm::MapLocalizer pnp_only(m), with_depth(m);
+    const auto a = pnp_only.localize(f.keypoints, f.descriptors, cam);
+    const auto b = with_depth.localize(f, cam);
+    ASSERT_TRUE(a.localized && b.localized) << x;
+    err_pnp += (a.T_world_cam.translation() - truth.translation()).norm();
+    err_depth += (b.T_world_cam.translation() - truth.translation()).norm();
+    ++n;
+  }
+  err_pnp /= n;
+  err_depth /= n;
+  EXPECT_LT(err_depth, 0.02);
+  EXPECT_LT(err_depth, 0.8 * err_pnp) << "PnP " << err_pnp << " m, with depth " << err_depth;
+}

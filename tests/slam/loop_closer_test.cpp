@@ -289,6 +289,64 @@ TEST_F(SecondLoopTest, TrueRevisitAfterTheFirstLoopIsAccepted) {
   EXPECT_LT(st.loops[0].correction_m, 1.0);
 }
 
+// Keyframe 3 sees what keyframe 0 saw, but tracking did not associate it (fresh points). The
+// geometry fits and the correction is tiny, yet the way along the trajectory (1.05 m) is no
+// longer than the distance between the two (1.04 m): nothing went away and came back.
+TEST_F(LoopCloserTest, CandidateAheadOnAShortWayIsNoLoop) {
+  std::vector<PointId> lm_point(ring_.landmarks.size(), kNoId);
+  for (int i = 0; i < 3; ++i) ring_.addKeyFrame(map_, i, &lm_point, i > 0);
+  std::vector<PointId> none(ring_.landmarks.size(), kNoId);
+  last_ = ring_.addKeyFrame(map_, 3, &none, false);
+  map_.keyFrame(last_)->parent = 2;
+  {
+    auto lk = map_.lock();
+    const auto v = closer(0).verify(last_, 0);
+    ASSERT_TRUE(v.ok);  // the geometry alone accepts it
+  }
+  SlamParams params;
+  params.loop.min_turn_deg = 0;  // the way's length alone
+  LoopCloser lc(map_, params, ring_.K, std::vector<double>(8, 1.0),
+                std::make_shared<FixedDetector>(last_, 0));
+  EXPECT_FALSE(lc.process(last_));
+  LoopStats st = lc.stats();
+  EXPECT_EQ(st.accepted, 0);
+  EXPECT_EQ(st.rejected_no_loop, 1);
+  EXPECT_EQ(st.rejected_correction, 0);  // the correction check alone would have closed it
+  ASSERT_EQ(st.no_loops.size(), 1u);
+  EXPECT_NEAR(st.no_loops[0].separation_m, 1.04, 0.1);
+  EXPECT_LT(st.no_loops[0].correction_m, 0.1);
+  // With the check off, the same candidate closes.
+  params.loop.min_path_to_separation = 0;
+  LoopCloser off(map_, params, ring_.K, std::vector<double>(8, 1.0),
+                 std::make_shared<FixedDetector>(last_, 0));
+  EXPECT_TRUE(off.process(last_));
+}
+
+// A repeated corridor whose tracking slipped back by one door: the estimate goes forward and
+// back (keyframes 0, 1, 2, then keyframe 3 back at keyframe 0's place, unassociated), so the
+// way (1.4 m) is long for the distance (0), but the camera turned only 40 deg on it: to face a
+// place again after leaving it, a walker turns round. No loop.
+TEST_F(LoopCloserTest, CandidateReachedWithoutTurningRoundIsNoLoop) {
+  std::vector<PointId> lm_point(ring_.landmarks.size(), kNoId);
+  for (int i = 0; i < 3; ++i) ring_.addKeyFrame(map_, i, &lm_point, i > 0);
+  std::vector<PointId> none(ring_.landmarks.size(), kNoId);
+  ring_.addKeyFrame(map_, 1, &none, false);  // on the way back
+  last_ = ring_.addKeyFrame(map_, 0, &none, false);
+  LoopCloser lc = closer(0);
+  EXPECT_FALSE(lc.process(last_));
+  LoopStats st = lc.stats();
+  EXPECT_EQ(st.accepted, 0);
+  EXPECT_EQ(st.rejected_no_loop, 1);
+  ASSERT_EQ(st.no_loops.size(), 1u);
+  EXPECT_GT(st.no_loops[0].path_m, 3 * st.no_loops[0].separation_m);  // the length passes
+  EXPECT_NEAR(st.no_loops[0].turn_deg, 40.0, 3.0);
+  SlamParams params;
+  params.loop.min_turn_deg = 0;
+  LoopCloser off(map_, params, ring_.K, std::vector<double>(8, 1.0),
+                 std::make_shared<FixedDetector>(last_, 0));
+  EXPECT_TRUE(off.process(last_));
+}
+
 TEST_F(LoopCloserTest, LoopBetweenSegmentsMovesTheNewSegmentAndMergesIt) {
   const SE3 jump(SO3::exp(Eigen::Vector3d(0, 0, 40.0 * kPi / 180.0)), Eigen::Vector3d::Zero());
   build(20, jump);
@@ -332,6 +390,12 @@ TEST(LoopCloserParamsTest, InvalidParamsAreNamed) {
   SlamParams sp;
   sp.loop.max_correction_deg = 0;
   EXPECT_NE(sp.validate().find("max_correction_deg"), std::string::npos);
+  p = LoopCloserParams{};
+  p.min_path_to_separation = -1;
+  EXPECT_NE(p.validate().find("min_path_to_separation"), std::string::npos);
+  p = LoopCloserParams{};
+  p.min_turn_deg = -1;
+  EXPECT_NE(p.validate().find("min_turn_deg"), std::string::npos);
 }
 
 }  // namespace

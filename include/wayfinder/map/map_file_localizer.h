@@ -1,14 +1,16 @@
 #pragma once
 /// @file Localization against a fixed map file: for each frame, candidate keyframes from the
 /// map's place index (the last localized keyframe first), ORB matches to the map points those
-/// keyframes and their covisible neighbours observe, and a RANSAC PnP pose. The map is never
-/// modified. Used by `wayfinder localize`.
+/// keyframes and their covisible neighbours observe, and a RANSAC PnP pose; with the frame's
+/// depth, the pose is then optimized on the inliers with the depth (stereo) residual, as SLAM
+/// tracking does. The map is never modified. Used by `wayfinder localize`.
 
 #include <wayfinder/core/camera.h>
 #include <wayfinder/core/se3.h>
 #include <wayfinder/map/map_file.h>
 #include <wayfinder/place/place_index.h>
 #include <wayfinder/place/vocabulary.h>
+#include <wayfinder/vision/orb_extractor.h>
 #include <cstdint>
 #include <map>
 #include <memory>
@@ -27,6 +29,11 @@ struct MapLocalizerParams {
   int min_inliers = 25;                     ///< PnP inliers to accept a pose
   double reprojection_px = 4.0;             ///< RANSAC inlier threshold, pixels
   int ransac_iterations = 200;              ///< RANSAC iterations
+  /// Features with depth (localize(Features)): optimize the PnP pose on its inliers with the
+  /// depth residual. The extractor's parameters give the pyramid scale and the virtual
+  /// stereo baseline and depth noise of that residual.
+  bool use_depth = true;
+  vision::OrbExtractorParams orb;
   /// Empty when valid; otherwise what is wrong.
   std::string validate() const;
 };
@@ -48,6 +55,9 @@ class MapLocalizer {
   /// Localizes one frame from its ORB keypoints (distorted pixels) and descriptors.
   LocalizationResult localize(const std::vector<cv::KeyPoint>& keypoints,
                               const cv::Mat& descriptors, const PinholeCamera& camera);
+  /// The same from extracted features; where they carry depth (and use_depth), the pose is
+  /// refined with it.
+  LocalizationResult localize(const vision::Features& features, const PinholeCamera& camera);
   const MapData& map() const { return map_; }
 
  private:
@@ -60,8 +70,15 @@ class MapLocalizer {
   std::map<int64_t, size_t> point_index_;
   int64_t last_keyframe_ = -1;
   std::vector<int64_t> covisible(int64_t id, int n) const;
+  LocalizationResult localize(const std::vector<cv::KeyPoint>& keypoints,
+                              const cv::Mat& descriptors, const PinholeCamera& camera,
+                              const vision::Features* features);
   LocalizationResult tryKeyframe(int64_t kf, const std::vector<cv::KeyPoint>& keypoints,
-                                 const cv::Mat& descriptors, const PinholeCamera& camera) const;
+                                 const cv::Mat& descriptors, const PinholeCamera& camera,
+                                 const vision::Features* features) const;
+  SE3 refineWithDepth(const SE3& T_cam_world, const std::vector<cv::Point3f>& obj,
+                      const std::vector<int>& query, const std::vector<int>& inliers,
+                      const vision::Features& f, const PinholeCamera& camera) const;
 };
 
 }  // namespace wayfinder::map

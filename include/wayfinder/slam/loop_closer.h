@@ -43,6 +43,8 @@ struct LoopEvent {
   double correction_deg = 0;     ///< how far it turned, deg
   double path_m = 0;             ///< path length between candidate and keyframe, m
   double drift_path_m = 0;       ///< shortest way between them through the map (driftPath), m
+  double separation_m = 0;       ///< verified distance between the two keyframes, m
+  double turn_deg = 0;           ///< rotation summed along the trajectory between them, deg
   int points_fused = 0;          ///< duplicated points merged or observations added
   bool merged_segments = false;  ///< the loop joined two map segments (the newer was moved)
   TimeNs t_keyframe_ns = 0;      ///< the keyframes' times (to compare with ground truth)
@@ -55,14 +57,16 @@ struct LoopEvent {
 /// Counters of loop closing.
 struct LoopStats {
   int keyframes_checked = 0;
-  int candidates = 0;              ///< consistent candidates from the detector
-  int rejected_geometry = 0;       ///< too few matches or inliers
-  int rejected_correction = 0;     ///< geometry held but the correction was implausibly large
-  int accepted = 0;                ///< loops closed
-  int segments_merged = 0;         ///< of them, loops between two map segments
-  std::vector<LoopEvent> loops;    ///< in order
-  std::vector<LoopEvent> refused;  ///< verified candidates the correction check refused
-  std::vector<double> detect_ms;   ///< per keyframe checked, wall clock
+  int candidates = 0;               ///< consistent candidates from the detector
+  int rejected_geometry = 0;        ///< too few matches or inliers
+  int rejected_correction = 0;      ///< geometry held but the correction was implausibly large
+  int rejected_no_loop = 0;         ///< geometry held but the path was too short to be a loop
+  int accepted = 0;                 ///< loops closed
+  int segments_merged = 0;          ///< of them, loops between two map segments
+  std::vector<LoopEvent> loops;     ///< in order
+  std::vector<LoopEvent> refused;   ///< verified candidates the correction check refused
+  std::vector<LoopEvent> no_loops;  ///< verified candidates too close along the path
+  std::vector<double> detect_ms;    ///< per keyframe checked, wall clock
 };
 
 /// Closes loops in the map. Thread-safety: process() runs on one thread (the local mapper's,
@@ -97,7 +101,9 @@ class LoopCloser {
  private:
   int closeLoop(KeyFrameId kf, KeyFrameId candidate, const Verification& v);
   int fuseInto(KeyFrameId target, const std::vector<PointId>& loop_points);
-  double pathLength(KeyFrameId from, KeyFrameId to) const;
+  /// Length of the trajectory between two keyframes, m; `turn_deg` gets the rotation summed
+  /// keyframe to keyframe along it.
+  double pathLength(KeyFrameId from, KeyFrameId to, double* turn_deg = nullptr) const;
 
   Map& map_;
   SlamParams params_;

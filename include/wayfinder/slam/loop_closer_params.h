@@ -24,8 +24,19 @@ struct LoopCloserParams {
                                         ///< covisibility, earlier loops)
   int drift_min_weight = 15;            ///< shared points for a covisibility link in that way
   double max_correction_deg = 30.0;     ///< largest accepted rotation correction, deg
-  int essential_min_weight = 100;       ///< covisibility edges kept in the pose graph (points)
-  double loop_edge_weight = 10.0;       ///< information of a loop edge relative to odometry
+  /// A loop closes a way that left a place and came back: the path along the trajectory from
+  /// the candidate must be at least this many times the verified distance between the two
+  /// keyframes. A look-alike seen ahead on a straight walk (a repeated corridor whose
+  /// tracking slipped by one door) is no loop, however well its geometry fits (0: off).
+  /// Loops between two map segments are exempt (their path crosses a prediction).
+  double min_path_to_separation = 3.0;
+  /// ... and the camera must have turned: to face the same place again after leaving it, a
+  /// walker turns around or goes round a loop (360 deg), so the rotation summed along the
+  /// trajectory between the two keyframes must reach this, deg. Tracking that slipped back
+  /// by one door of a repeated corridor moves the estimate back without turning it (0: off).
+  double min_turn_deg = 90.0;
+  int essential_min_weight = 100;  ///< covisibility edges kept in the pose graph (points)
+  double loop_edge_weight = 10.0;  ///< information of a loop edge relative to odometry
   /// Between two map segments (slam/map.h) the newer one's pose is a prediction across the
   /// loss, so a loop between them may correct this much more, and the link from a segment's
   /// first keyframe to its parent (the predicted motion) has this weight in the pose graph.
