@@ -134,6 +134,11 @@ double angleDiffDeg(double a, double b) {
 }  // namespace
 
 LocalPlan LocalPlanner::plan(const PolarHeightMap& map, double goal_bearing_deg) {
+  return plan(map, goal_bearing_deg, {});
+}
+
+LocalPlan LocalPlanner::plan(const PolarHeightMap& map, double goal_bearing_deg,
+                             const std::vector<Eigen::Vector2d>& extra_blocked) {
   const LocalPlannerParams& p = params_;
   Impl& im = *impl_;
   const int W = static_cast<int>(std::ceil(2 * im.extent / im.res));
@@ -173,17 +178,58 @@ LocalPlan LocalPlanner::plan(const PolarHeightMap& map, double goal_bearing_deg)
       }
     }
   }
+  for (const auto& q : extra_blocked) {
+    int i, j;
+    im.toCell(q, &i, &j);  // (its bounds are the last grid's: check against this one)
+    if (i >= 0 && j >= 0 && i < W && j < H) hard.at<uint8_t>(j, i) = 255;
+  }
+  // Clearance (distance to the nearest blocked cell centre) for the keep-clearance rule.
+  cv::Mat clearance;
+  if (p.scan_first && p.scan_keep_clearance) {
+    cv::distanceTransform(~hard, clearance, cv::DIST_L2, cv::DIST_MASK_PRECISE);
+    clearance *= im.res;
+  }
+  LocalPlan out;
+  {
+    // The nearest blocked cell within 1.5 m (which side to step away to when no way is found).
+    const int r = static_cast<int>(std::ceil(1.5 / im.res));
+    int ci, cj;
+    im.toCell(Eigen::Vector2d::Zero(), &ci, &cj);
+    double best = 1.5;
+    for (int j = std::max(0, cj - r); j <= std::min(H - 1, cj + r); ++j)
+      for (int i = std::max(0, ci - r); i <= std::min(W - 1, ci + r); ++i)
+        if (hard.at<uint8_t>(j, i) != 0 && im.centre(i, j).norm() < best) {
+          best = im.centre(i, j).norm();
+          out.nearest_blocked = im.centre(i, j);
+        }
+  }
   const int k = 2 * static_cast<int>(std::ceil(p.user_radius_m / im.res)) + 1;
   if (k > 1) cv::dilate(hard, hard, cv::getStructuringElement(cv::MORPH_ELLIPSE, {k, k}));
   im.blocked = hard | soft;
 
-  LocalPlan out;
   out.frontiers = frontiers(map);
   const Eigen::Vector2d start(0, 0);
-  if (!map.valid() || !im.free(start)) {
+  // Inside the inflation already: free = no nearer to the blocked cells than the start.
+  double keep = -1.0;
+  if (map.valid() && !im.free(start) && !clearance.empty()) {
+    int i, j;
+    if (im.toCell(start, &i, &j) && soft.at<uint8_t>(j, i) == 0)
+      keep = clearance.at<float>(j, i) - 0.5 * im.res;
+  }
+  if (!map.valid() || (!im.free(start) && keep <= 0)) {
     im.last = out;
     return out;  // no floor, or something within the user's radius: stop
   }
+  auto scanFree = [&](const Eigen::Vector2d& b) {
+    if (keep <= 0) return segmentFree(start, b);
+    const int n = std::max(1, static_cast<int>(std::ceil(b.norm() / (0.5 * im.res))));
+    for (int s = 1; s <= n; ++s) {
+      int i, j;
+      if (!im.toCell(b * (double(s) / n), &i, &j) || soft.at<uint8_t>(j, i) != 0) return false;
+      if (hard.at<uint8_t>(j, i) != 0 && clearance.at<float>(j, i) < keep) return false;
+    }
+    return true;
+  };
   if (p.scan_first) {
     // Cost: the turn away from the route's direction, plus scan_side_deg for going round on
     // the other side than last time (no flip-flopping round an obstacle).
@@ -203,7 +249,7 @@ LocalPlan LocalPlanner::plan(const PolarHeightMap& map, double goal_bearing_deg)
         const double h = i * p.scan_step_deg;
         if (best && cost(h) >= cost(*best)) continue;
         const double r = h * M_PI / 180.0;
-        if (segmentFree(start, l * Eigen::Vector2d(std::sin(r), std::cos(r)))) best = h;
+        if (scanFree(l * Eigen::Vector2d(std::sin(r), std::cos(r)))) best = h;
       }
       if (best) {
         len = l;
@@ -216,6 +262,7 @@ LocalPlan LocalPlanner::plan(const PolarHeightMap& map, double goal_bearing_deg)
     }
     {
       const double r = *best * M_PI / 180.0;
+      out.straight_free = *best == 0.0 || scanFree(Eigen::Vector2d(0.0, len));
       out.found = true;
       out.replanned = true;
       out.subgoal = len * Eigen::Vector2d(std::sin(r), std::cos(r));

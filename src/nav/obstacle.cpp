@@ -1,5 +1,6 @@
 #include <wayfinder/nav/obstacle.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -16,6 +17,7 @@ std::string ObstacleParams::validate() const {
   if (auto e = planner.validate(); !e.empty()) return "planner: " + e;
   if (!(walk_window_s > 0 && walk_min_travel_m > 0))
     return "walk_window_s and walk_min_travel_m must be > 0";
+  if (!(memory_s >= 0 && memory_range_m > 0)) return "memory_s must be >= 0 and memory_range_m > 0";
   return {};
 }
 
@@ -94,9 +96,48 @@ ObstacleFrame ObstaclePipeline::process(TimeNs t_ns, const cv::Mat& depth_m,
 
   if (params_.plan) {
     t0 = Clock::now();
-    out.plan = planner_.plan(map_, goal_bearing_deg);
+    if (params_.memory_s > 0 && T_world_cam && out.floor.valid)
+      out.remembered = recall(t_ns, out.floor, *T_world_cam, out.hazards);
+    out.plan = planner_.plan(map_, goal_bearing_deg, out.remembered);
     out.plan_ms = msSince(t0);
   }
+  return out;
+}
+
+std::vector<Eigen::Vector2d> ObstaclePipeline::recall(TimeNs t_ns, const GroundPlane& floor,
+                                                      const SE3& T_world_cam,
+                                                      const std::vector<Hazard>& hazards) {
+  // Remember this frame's obstacle / person edge points (thinned to one per 0.1 m cell).
+  std::vector<Eigen::Vector3d> now;
+  std::vector<std::pair<int, int>> seen;
+  for (const auto& h : hazards) {
+    if (h.kind != HazardKind::kObstacle && h.kind != HazardKind::kPerson) continue;
+    for (const auto& q : h.points) {
+      const std::pair<int, int> key(static_cast<int>(std::floor(q.x() / 0.1)),
+                                    static_cast<int>(std::floor(q.y() / 0.1)));
+      if (std::find(seen.begin(), seen.end(), key) != seen.end()) continue;
+      seen.push_back(key);
+      now.push_back(T_world_cam * floor.toCamera(Eigen::Vector3d(q.x(), q.y(), 0.0)));
+    }
+  }
+  const TimeNs keep = static_cast<TimeNs>(params_.memory_s * 1e9);
+  while (!memory_.empty() && t_ns - memory_.front().first > keep) memory_.pop_front();
+  // Earlier frames' points, now in this floor frame: kept where this view does not see
+  // (outside the map, or an unknown cell); a cell seen free or occupied now decides itself.
+  std::vector<Eigen::Vector2d> out;
+  const SE3 T_cam_world = T_world_cam.inverse();
+  const double r2 = params_.memory_range_m * params_.memory_range_m;
+  for (const auto& [t, pts] : memory_) {
+    for (const auto& w : pts) {
+      const Eigen::Vector3d f = floor.toFloor(T_cam_world * w);
+      const Eigen::Vector2d q(f.x(), f.y());
+      if (q.squaredNorm() > r2) continue;
+      if (const auto bin = map_.binOf(q))
+        if (map_.cell(bin->first, bin->second).state != CellState::kUnknown) continue;
+      out.push_back(q);
+    }
+  }
+  memory_.emplace_back(t_ns, std::move(now));
   return out;
 }
 

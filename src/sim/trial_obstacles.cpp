@@ -18,7 +18,7 @@ constexpr double kDeg = std::numbers::pi / 180.0;
 
 // Stop / veer / go ahead (our planner cues; warnings are the pipeline's texts).
 bool parseCueRank(const std::string& text) {
-  return text == "Stop." || text == "Veer left." || text == "Veer right." || text == "Go ahead.";
+  return text == "Stop." || text.rfind("Veer ", 0) == 0 || text == "Go ahead.";
 }
 
 double wrap(double a) { return std::atan2(std::sin(a), std::cos(a)); }
@@ -36,6 +36,8 @@ nav::ObstacleParams pipelineParams(const TrialObstacleParams& p) {
   o.planner.unknown_is_free = p.plan_unknown_free;
   o.planner.scan_max_deg = p.plan_scan_max_deg;
   o.planner.steps_block = p.plan_steps_block;
+  o.planner.scan_keep_clearance = p.plan_keep_clearance;
+  o.memory_s = p.plan_memory_s;
   return o;
 }
 
@@ -44,12 +46,13 @@ nav::ObstacleParams pipelineParams(const TrialObstacleParams& p) {
 std::string TrialObstacleParams::validate() const {
   if (!(eye_height_m > 0.3 && eye_height_m < 2.5)) return "eye_height_m must be in (0.3, 2.5)";
   if (!(body_radius_m > 0) || !(step_min_m > 0)) return "body_radius_m, step_min_m must be > 0";
-  if (!(plan_clearance_m >= 0) || !(plan_blind_m >= 0))
-    return "plan_clearance_m and plan_blind_m must be >= 0";
+  if (!(plan_clearance_m >= 0) || !(plan_blind_m >= 0) || !(plan_memory_s >= 0))
+    return "plan_clearance_m, plan_blind_m and plan_memory_s must be >= 0";
   if (!(goal_ahead_m > 0) || !(stop_ahead_m > 0) || !(stop_half_width_m > 0))
     return "goal_ahead_m, stop_ahead_m, stop_half_width_m must be > 0";
-  if (veer_min_deg < 0 || veer_repeat_s < 0 || cue_gap_s < 0 || stop_wait_s < 0 ||
-      message_stale_s < 0 || !(moving_window_s > 0) || moving_min_m < 0)
+  if (veer_min_deg < 0 || veer_slight_below_deg < 0 || veer_blocked_deg < 0 || veer_repeat_s < 0 ||
+      cue_gap_s < 0 || stop_wait_s < 0 || message_stale_s < 0 || !(moving_window_s > 0) ||
+      moving_min_m < 0)
     return "veer_min_deg and the times must be >= 0";
   if (cue_frames < 1) return "cue_frames must be >= 1";
   if (auto e = pipeline.validate(); !e.empty()) return "pipeline: " + e;
@@ -121,21 +124,24 @@ void ObstacleCues::frame(TimeNs t, const cv::Mat& depth_m, const PinholeCamera& 
     }
     if (!f.plan.found) {
       cue = blocked_near ? nav::LocalCue::kStop : nav::LocalCue::kStraight;
-    } else if (std::abs(f.plan.heading_deg) >= p_.veer_min_deg) {
+    } else if (std::abs(f.plan.heading_deg) >= p_.veer_min_deg ||
+               (!f.plan.straight_free && std::abs(f.plan.heading_deg) >= p_.veer_blocked_deg)) {
+      // Beyond veer_min_deg, or any turn when straight on is not free (a pillar the route
+      // line passes too close to): a small one is said as "slightly" (veer lambda).
       cue = f.plan.heading_deg > 0 ? nav::LocalCue::kVeerRight : nav::LocalCue::kVeerLeft;
     }
   }
   if (debug_)
     std::fprintf(stderr,
                  "obst t %.1f floor %d found %d heading %.0f goal %.0f subgoal %s frontiers %zu "
-                 "hazards %zu cue %s moving %d at %.2f %.2f\n",
+                 "hazards %zu cue %s moving %d at %.2f %.2f mem %zu straight %d\n",
                  nsToSeconds(t), f.floor.valid, f.plan.found, f.plan.heading_deg, goal_bearing_deg,
                  f.plan.subgoal ? (std::to_string(f.plan.subgoal->x()).substr(0, 5) + "," +
                                    std::to_string(f.plan.subgoal->y()).substr(0, 5))
                                       .c_str()
                                 : "-",
                  f.plan.frontiers.size(), f.hazards.size(), nav::localCueName(cue), moving,
-                 p_now.x(), p_now.y());
+                 p_now.x(), p_now.y(), f.remembered.size(), f.plan.straight_free);
   if (debug_)
     for (const auto& h : f.hazards) {
       Eigen::Vector2d nearest(0, 1e9);
@@ -151,7 +157,9 @@ void ObstacleCues::frame(TimeNs t, const cv::Mat& depth_m, const PinholeCamera& 
   m.t_ns = t;
   m.rank = 2;
   auto veer = [&](bool right, double bearing_rad) {
-    m.text = right ? "Veer right." : "Veer left.";
+    // Sized to the planned heading: a small one is "slightly" (the walker turns about half).
+    const bool slight = std::abs(bearing_rad) < p_.veer_slight_below_deg * kDeg;
+    m.text = std::string(slight ? "Veer slightly " : "Veer ") + (right ? "right." : "left.");
     m.haptic = right ? nav::HapticCode::kRight : nav::HapticCode::kLeft;
     m.bearing_rad = bearing_rad;
     m.interrupt = true;  // a turn away from something cannot wait for a remark to end
@@ -162,14 +170,21 @@ void ObstacleCues::frame(TimeNs t, const cv::Mat& depth_m, const PinholeCamera& 
     // ahead is free, the planned side if there is a plan, else toward the route (then the
     // other side, in turns: the camera may not see the gap from where the walker stands).
     if (since >= p_.stop_wait_s) {
-      if (plan_ok && std::abs(f.plan.heading_deg) < p_.veer_min_deg) {
+      if (plan_ok && std::abs(f.plan.heading_deg) < p_.veer_min_deg &&
+          (f.plan.straight_free || std::abs(f.plan.heading_deg) < p_.veer_blocked_deg)) {
         m.text = "Go ahead.";
         m.haptic = nav::HapticCode::kStraight;
         said_cue_ = nav::LocalCue::kStraight;
       } else if (plan_ok) {
         veer(f.plan.heading_deg > 0, -f.plan.heading_deg * kDeg);
       } else {
-        const bool right = (goal_bearing_deg > 0) != (blocked_tries_ % 2 == 1);
+        // No way found: away from the nearest thing (not into a pillar beside the walker on
+        // the route's side), else toward the route, then the other side, in turns.
+        const auto& nb = f.plan.nearest_blocked;
+        const bool right = p_.stop_away_from_nearest && nb && nb->norm() < p_.stop_ahead_m &&
+                                   std::abs(nb->x()) > 0.05
+                               ? (nb->x() < 0) != (blocked_tries_ % 2 == 1)
+                               : (goal_bearing_deg > 0) != (blocked_tries_ % 2 == 1);
         veer(right, (right ? -30.0 : 30.0) * kDeg);
         ++blocked_tries_;
       }

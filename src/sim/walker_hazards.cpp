@@ -15,14 +15,19 @@ bool startsWith(const std::string& s, const char* p) { return s.rfind(p, 0) == 0
 
 std::string HazardReactionParams::validate() const {
   if (veer_deg < 0 || veer_deg > 90 || veer_sd_deg < 0) return "veer_deg must be in [0, 90]";
+  if (slight_deg < 0 || slight_deg > 90 || slight_sd_deg < 0)
+    return "slight_deg must be in [0, 90]";
   if (!(warned_speed_mps > 0) || !(careful_speed_mps > 0)) return "speeds must be > 0";
   if (warned_for_m < 0 || careful_for_m < 0) return "distances must be >= 0";
   return {};
 }
 
-HazardCue parseHazardCue(const std::string& text) {
+HazardCue parseHazardCue(const std::string& text, bool* slight) {
   std::string t = text;
   std::transform(t.begin(), t.end(), t.begin(), [](unsigned char c) { return std::tolower(c); });
+  const bool sl = startsWith(t, "veer slightly ");
+  if (slight) *slight = sl;
+  if (sl) t = "veer " + t.substr(14);
   if (startsWith(t, "stop")) return HazardCue::kStop;
   if (startsWith(t, "go ahead")) return HazardCue::kGoAhead;
   if (startsWith(t, "veer left")) return HazardCue::kVeerLeft;
@@ -46,9 +51,11 @@ std::optional<double> HazardReaction::act(const nav::GuidanceEvent& event, doubl
     case HazardCue::kVeerRight: {
       holding_ = false;
       ++veers_;
-      const double sign = parseHazardCue(event.text) == HazardCue::kVeerLeft ? 1.0 : -1.0;
+      bool slight = false;
+      const double sign = parseHazardCue(event.text, &slight) == HazardCue::kVeerLeft ? 1.0 : -1.0;
       std::normal_distribution<double> N(0, 1);
-      const double deg = std::max(0.0, p_.veer_deg + p_.veer_sd_deg * N(rng));
+      const double deg = slight ? std::max(0.0, p_.slight_deg + p_.slight_sd_deg * N(rng))
+                                : std::max(0.0, p_.veer_deg + p_.veer_sd_deg * N(rng));
       return wrap(yaw + sign * deg * std::numbers::pi / 180.0);
     }
     case HazardCue::kObstacle:

@@ -95,5 +95,39 @@ TEST(LocalPlanner, NeverThroughAWallAndStopsWithoutFloor) {
   EXPECT_EQ(stop.cue, LocalCue::kStop);
 }
 
+// Scan mode (trials): a remembered obstacle beside the user, nearer than the clearance. The
+// old rule stops (the start is not free); keep-clearance heads along it or away, never into it.
+TEST(LocalPlanner, KeepClearanceLeadsAwayFromAnObstacleBeside) {
+  test::Scene s;
+  s.pitch_down_deg = 25;
+  const PolarHeightMap map = mapOf(s);
+  std::vector<Eigen::Vector2d> beside;
+  for (double y = -0.4; y <= 0.4; y += 0.05) beside.emplace_back(0.3, y);  // 0.3 m right
+  LocalPlannerParams p;
+  p.scan_first = true;
+  p.unknown_is_free = true;
+  p.user_radius_m = 0.4;
+  p.blind_range_m = 1.5;
+  LocalPlanner old(p);
+  EXPECT_FALSE(old.plan(map, 30.0, beside).found);  // the route lies to the right
+  p.scan_keep_clearance = true;
+  LocalPlanner keep(p);
+  const LocalPlan plan = keep.plan(map, 30.0, beside);
+  ASSERT_TRUE(plan.found);
+  // Not the route's +30 deg (across it): along it, no closer than now (0.3 m) within a cell.
+  EXPECT_LE(plan.heading_deg, 10.0);
+  EXPECT_GE(plan.heading_deg, -10.0);
+  const double h = plan.heading_deg * M_PI / 180.0;
+  double closest = 1e9;
+  for (double t = 0.0; t <= 2.5; t += 0.05)
+    for (const auto& q : beside)
+      closest = std::min(closest, (t * Eigen::Vector2d(std::sin(h), std::cos(h)) - q).norm());
+  EXPECT_GT(closest, 0.2);
+  // Nothing remembered: the route's direction is free.
+  const LocalPlan free = keep.plan(map, 30.0, {});
+  ASSERT_TRUE(free.found);
+  EXPECT_NEAR(free.heading_deg, 30.0, 1e-9);
+}
+
 }  // namespace
 }  // namespace wayfinder::nav

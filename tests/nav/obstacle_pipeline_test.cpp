@@ -106,5 +106,48 @@ TEST(ObstaclePipeline, NoFloorIsSilentAndStops) {
   EXPECT_FALSE(img.empty());
 }
 
+// The obstacle memory: a box passed on the right leaves the chest camera's view; with camera
+// poses its points, carried by the ego motion, still block the plan beside the user.
+TEST(ObstaclePipeline, MemoryKeepsAnObstacleBesideTheUser) {
+  test::Scene s = walkingScene();
+  s.boxes.push_back({{0.5, 2.0, 0}, {0.8, 2.4, 0.5}});
+  PinholeCamera cam;
+  auto run = [&](double memory_s) {
+    ObstacleParams p;
+    p.memory_s = memory_s;
+    p.planner.scan_first = true;
+    p.planner.unknown_is_free = true;
+    p.planner.user_radius_m = 0.4;
+    p.planner.blind_range_m = 1.5;
+    p.planner.scan_keep_clearance = true;
+    ObstaclePipeline pipe(p);
+    ObstacleFrame f;
+    Eigen::Vector3d xc, yc, zc;
+    test::cameraAxes(s, &xc, &yc, &zc);
+    Eigen::Matrix3d R;
+    R << xc, yc, zc;
+    for (int i = 0; i <= 66; i += 3) {  // y = 0 .. 2.2 m at 1 m/s, 10 Hz
+      s.camera_y = i / 30.0;
+      s.seed = i;
+      const SE3 T_world_cam(SO3(R), Eigen::Vector3d(s.camera_x, s.camera_y, s.camera_height));
+      f = pipe.process(i * kFrame, test::renderDepth(s, cam), cam, {}, 40.0, std::nullopt,
+                       T_world_cam);
+    }
+    return f;
+  };
+  const ObstacleFrame off = run(0.0), on = run(4.0);
+  EXPECT_TRUE(off.remembered.empty());
+  ASSERT_FALSE(on.remembered.empty());
+  for (const auto& q : on.remembered) {  // the box, now beside: x 0.5..0.8, y -0.2..0.2
+    EXPECT_GT(q.x(), 0.4);
+    EXPECT_LT(q.x(), 0.9);
+    EXPECT_LT(std::abs(q.y()), 0.6);
+  }
+  ASSERT_TRUE(off.plan.found);
+  EXPECT_GE(off.plan.heading_deg, 35.0);  // it no longer sees the box: straight to the route
+  ASSERT_TRUE(on.plan.found);
+  EXPECT_LE(on.plan.heading_deg, 25.0);  // it remembers: not across the box's corner
+}
+
 }  // namespace
 }  // namespace wayfinder::nav

@@ -74,6 +74,11 @@ TEST(WalkerHazards, ParsesCuesFromWords) {
   EXPECT_EQ(ws::parseHazardCue("Stop."), ws::HazardCue::kStop);
   EXPECT_EQ(ws::parseHazardCue("Veer left."), ws::HazardCue::kVeerLeft);
   EXPECT_EQ(ws::parseHazardCue("Veer right."), ws::HazardCue::kVeerRight);
+  bool slight = true;
+  EXPECT_EQ(ws::parseHazardCue("Veer left.", &slight), ws::HazardCue::kVeerLeft);
+  EXPECT_FALSE(slight);
+  EXPECT_EQ(ws::parseHazardCue("Veer slightly right.", &slight), ws::HazardCue::kVeerRight);
+  EXPECT_TRUE(slight);
   EXPECT_EQ(ws::parseHazardCue("Go ahead."), ws::HazardCue::kGoAhead);
   EXPECT_EQ(ws::parseHazardCue("Step down ahead, 3 metres"), ws::HazardCue::kStep);
   EXPECT_EQ(ws::parseHazardCue("Obstacle ahead, 1.5 metres"), ws::HazardCue::kObstacle);
@@ -91,6 +96,14 @@ TEST(WalkerHazards, StopHoldsVeerTurnsStepSlows) {
   EXPECT_GT(*yaw, 5.0 * std::numbers::pi / 180);  // left is + (CCW)
   EXPECT_LT(*yaw, 40.0 * std::numbers::pi / 180);
   EXPECT_FALSE(r.holding());  // a veer cue sets it going again
+  // "Slightly": about half the turn (12 +- 4 deg against 25 +- 6), over many draws.
+  double slight_sum = 0, full_sum = 0;
+  for (int i = 0; i < 200; ++i) {
+    slight_sum += *r.act(hazard("Veer slightly left."), 0.0, 0.0, rng);
+    full_sum += *r.act(hazard("Veer left."), 0.0, 0.0, rng);
+  }
+  EXPECT_NEAR(slight_sum / 200 * 180 / std::numbers::pi, 12.0, 1.5);
+  EXPECT_NEAR(full_sum / 200 * 180 / std::numbers::pi, 25.0, 1.5);
   EXPECT_TRUE(std::isinf(r.speedCap(1.0)));
   r.act(hazard("Step down ahead, 3 metres"), 0.0, 10.0, rng);
   EXPECT_TRUE(r.careful(12.0));

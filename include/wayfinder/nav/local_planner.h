@@ -34,6 +34,9 @@ struct LocalPlan {
   std::optional<Eigen::Vector2d> subgoal;  ///< chosen frontier centre (made free), m
   std::vector<Eigen::Vector2d> path;       ///< from the user (0, 0) to the subgoal, m
   double heading_deg = 0.0;                ///< direction of the path at lookahead, deg
+  bool straight_free = false;              ///< scan mode: straight on (0 deg) is free too
+  /// The nearest blocked point (map obstacle or extra point, not inflated) within 1.5 m, m
+  std::optional<Eigen::Vector2d> nearest_blocked;
   LocalCue cue = LocalCue::kStop;          ///< straight / veer / stop
 };
 
@@ -68,6 +71,10 @@ struct LocalPlannerParams {
   double scan_max_deg = 60.0;   ///< deg
   double scan_step_deg = 5.0;   ///< deg
   double scan_side_deg = 20.0;  ///< extra cost of passing on the other side than last plan, deg
+  /// Scan mode, the user already nearer than user_radius_m to something (e.g. a remembered
+  /// obstacle beside them): headings that get no closer to it than now (within one grid
+  /// cell) are taken as free, so the plan leads away from it or along it, never into it.
+  bool scan_keep_clearance = false;
   /// Empty when valid; otherwise what is wrong.
   std::string validate() const;
 };
@@ -84,6 +91,10 @@ class LocalPlanner {
   /// Plans (or keeps the previous path if still valid) towards the route's next waypoint.
   /// @param goal_bearing_deg  direction of the next route waypoint, deg (0 = ahead)
   LocalPlan plan(const PolarHeightMap& map, double goal_bearing_deg);
+  /// The same with extra blocked floor-frame points (e.g. obstacles seen earlier, now out
+  /// of view beside or behind the user), inflated like the map's obstacles.
+  LocalPlan plan(const PolarHeightMap& map, double goal_bearing_deg,
+                 const std::vector<Eigen::Vector2d>& extra_blocked);
   /// Frontier clusters of a map, largest first.
   std::vector<Frontier> frontiers(const PolarHeightMap& map) const;
   /// True if the floor-frame point is free in the occupancy grid of the last plan() call.

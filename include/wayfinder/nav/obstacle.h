@@ -31,6 +31,12 @@ struct ObstacleParams {
   /// window, s, ...
   double walk_window_s = 0.8;
   double walk_min_travel_m = 0.2;  ///< ... once it is at least this long, m (else: forward)
+  /// Local obstacle memory (needs camera poses): obstacle and person edge points seen in the
+  /// last memory_s seconds, carried along by the camera's ego motion, block the planner where
+  /// the current view has nothing to say (beside and behind the user, under the view);
+  /// points the current frame sees as free are forgotten. 0 = off.
+  double memory_s = 0.0;
+  double memory_range_m = 2.5;  ///< ... only points within this of the user, m
   /// Empty when valid; otherwise what is wrong (names the sub-struct).
   std::string validate() const;
 };
@@ -38,13 +44,14 @@ struct ObstacleParams {
 /// What the pipeline made of one frame.
 struct ObstacleFrame {
   TimeNs t_ns = 0;
-  GroundPlane floor;                    ///< valid = false: no floor, nothing else is made
-  std::vector<Hazard> hazards;          ///< obstacles, steps and confirmed people this frame
-  std::vector<HazardWarning> warnings;  ///< what to say now, most urgent first (often none)
-  std::vector<PersonTrack> people;      ///< live person tracks
-  LocalPlan plan;                       ///< local plan (empty when params.plan is false)
-  double walk_bearing_deg = 0.0;        ///< walking direction used, deg from forward (+ = right)
-  bool walk_known = false;              ///< walk_bearing_deg came from the camera poses
+  GroundPlane floor;                        ///< valid = false: no floor, nothing else is made
+  std::vector<Hazard> hazards;              ///< obstacles, steps and confirmed people this frame
+  std::vector<HazardWarning> warnings;      ///< what to say now, most urgent first (often none)
+  std::vector<PersonTrack> people;          ///< live person tracks
+  LocalPlan plan;                           ///< local plan (empty when params.plan is false)
+  std::vector<Eigen::Vector2d> remembered;  ///< memory points given to the planner, floor frame
+  double walk_bearing_deg = 0.0;  ///< walking direction used, deg from forward (+ = right)
+  bool walk_known = false;        ///< walk_bearing_deg came from the camera poses
   double floor_ms = 0, map_ms = 0, warn_ms = 0, plan_ms = 0;  ///< stage times, ms
 };
 
@@ -77,6 +84,10 @@ class ObstaclePipeline {
   HazardWarner warner_;
   LocalPlanner planner_;
   std::deque<std::pair<TimeNs, Eigen::Vector3d>> positions_;  // recent camera positions, world
+  /// Obstacle memory: per frame, its obstacle / person edge points in the world frame.
+  std::deque<std::pair<TimeNs, std::vector<Eigen::Vector3d>>> memory_;
+  std::vector<Eigen::Vector2d> recall(TimeNs t_ns, const GroundPlane& floor, const SE3& T_world_cam,
+                                      const std::vector<Hazard>& hazards);
 };
 
 /// Debug image of a frame: top-down polar map (grey unknown, white free, red obstacle,

@@ -43,17 +43,32 @@ struct TrialObstacleParams {
   /// planner.steps_block: false = a step on the way is crossed (warned: the walker steps
   /// carefully), not a wall to steer round or stop at
   bool plan_steps_block = false;
+  /// pipeline.memory_s: obstacles seen in the last this many seconds, carried by the pose,
+  /// still block the plan once out of view (beside the walker while passing them), s.
+  /// 0 = off (default: 4 s gave no fewer collisions in 10-trial checks, docs/obstacles.md)
+  double plan_memory_s = 0.0;
+  /// planner.scan_keep_clearance: already closer than plan_clearance_m to something (a
+  /// remembered pillar beside the walker): headings that get no closer are the way on
+  bool plan_keep_clearance = false;
   double stop_ahead_m =
       1.3;  ///< "Stop": no way found and an obstacle or person this close ahead, m
   double stop_half_width_m = 0.45;  ///< ... within this of the body's forward line, m
   double veer_min_deg = 15.0;       ///< planned heading beyond this: "Veer left/right", deg
-  double veer_repeat_s = 2.0;       ///< the same veer cue again after this, s
-  double cue_gap_s = 1.5;           ///< any two stop/veer cues at least this far apart, s
-  double stop_wait_s = 1.5;         ///< after "Stop": "Go ahead" / "Veer ..." this much later, s
-  double moving_window_s = 1.0;     ///< cues only while the pose moved ...
-  double moving_min_m = 0.2;        ///< ... at least this far over moving_window_s, m
-  int cue_frames = 2;               ///< a planner cue must hold this many frames to be said
-  double message_stale_s = 2.0;     ///< queued hazard messages older than this are dropped, s
+  /// ... below this: "Veer slightly left/right" (0 = never; 20 was tried), deg
+  double veer_slight_below_deg = 0.0;
+  /// ... and from this when straight on is not free (the plan's small turn is needed; 90 =
+  /// never; 5 was tried), deg
+  double veer_blocked_deg = 90.0;
+  /// No way found after "Stop": veer away from the nearest thing within stop_ahead_m (not
+  /// into a pillar beside the walker on the route's side) instead of toward the route
+  bool stop_away_from_nearest = false;
+  double veer_repeat_s = 2.0;    ///< the same veer cue again after this, s
+  double cue_gap_s = 1.5;        ///< any two stop/veer cues at least this far apart, s
+  double stop_wait_s = 1.5;      ///< after "Stop": "Go ahead" / "Veer ..." this much later, s
+  double moving_window_s = 1.0;  ///< cues only while the pose moved ...
+  double moving_min_m = 0.2;     ///< ... at least this far over moving_window_s, m
+  int cue_frames = 2;            ///< a planner cue must hold this many frames to be said
+  double message_stale_s = 2.0;  ///< queued hazard messages older than this are dropped, s
   nav::ObstacleParams pipeline;
   /// Empty when valid; otherwise what is wrong.
   std::string validate() const;

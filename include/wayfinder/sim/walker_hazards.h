@@ -14,14 +14,17 @@ namespace wayfinder::sim {
 
 /// What a heard hazard message asks for.
 enum class HazardCue { kNone, kStop, kGoAhead, kVeerLeft, kVeerRight, kObstacle, kStep };
-/// The cue a message names, from its words only ("Veer left", "Stop", "Step down ahead, 2
-/// metres", "Obstacle ahead, 1.5 metres", "Person ahead, ..."). kNone for other messages.
-HazardCue parseHazardCue(const std::string& text);
+/// The cue a message names, from its words only ("Veer left", "Veer slightly right", "Stop",
+/// "Step down ahead, 2 metres", "Obstacle ahead, 1.5 metres", "Person ahead, ..."). kNone
+/// for other messages. `slight` (if given) is set for "veer slightly ...".
+HazardCue parseHazardCue(const std::string& text, bool* slight = nullptr);
 
 /// Reaction settings (defaults: a cautious cane user).
 struct HazardReactionParams {
   double veer_deg = 25.0;          ///< "veer left/right" turns the body this much, deg ...
   double veer_sd_deg = 6.0;        ///< ... +- this (1 sigma), deg
+  double slight_deg = 12.0;        ///< "veer slightly left/right": this much, deg ...
+  double slight_sd_deg = 4.0;      ///< ... +- this (1 sigma), deg
   double warned_speed_mps = 0.7;   ///< after an obstacle/person warning: at most this, m/s ...
   double warned_for_m = 2.5;       ///< ... for this far, m
   double careful_speed_mps = 0.4;  ///< after a step warning: stepping carefully, m/s ...
