@@ -49,6 +49,28 @@ nlohmann::json medians(const std::vector<double>& v) {
           {"max", v.empty() ? 0.0 : *std::max_element(v.begin(), v.end())}};
 }
 
+// The camera centre in the world as tracked online (before any refinement), m.
+nlohmann::json centreOf(const wayfinder::SE3& T_cam_world) {
+  const Eigen::Vector3d c = T_cam_world.inverse().translation();
+  return {c.x(), c.y(), c.z()};
+}
+
+nlohmann::json perKeyFrame(const wayfinder::slam::MapperStats& m) {
+  nlohmann::json a = nlohmann::json::array();
+  for (const auto& k : m.per_keyframe)
+    a.push_back({{"kf", k.kf},
+                 {"frame", k.frame},
+                 {"frame_start", k.frame_start},
+                 {"frame_end", k.frame_end},
+                 {"culled", k.culled},
+                 {"triangulated", k.triangulated},
+                 {"fused", k.fused},
+                 {"ba_outliers", k.ba_outliers},
+                 {"ba_max_shift_m", k.ba_max_shift_m},
+                 {"keyframes_culled", k.keyframes_culled}});
+  return a;
+}
+
 nlohmann::json statsJson(const wayfinder::slam::SlamRun& run) {
   const auto& s = run.stats;
   std::vector<double> extract, motion, local, kf, total, total_cpu;
@@ -65,10 +87,13 @@ nlohmann::json statsJson(const wayfinder::slam::SlamRun& run) {
                       {"features", r.features},
                       {"matches", r.matches},
                       {"inliers", r.inliers},
+                      {"depth_features", r.depth_features},
+                      {"depth_inliers", r.depth_inliers},
                       {"keyframe", r.keyframe},
                       {"reinit", r.reinit},
                       {"segment", r.segment},
-                      {"total_ms", r.total_ms}});
+                      {"total_ms", r.total_ms},
+                      {"centre", centreOf(r.T_cam_world)}});
   }
   const auto& m = s.mapper;
   return {{"frames", s.frames},
@@ -92,7 +117,8 @@ nlohmann::json statsJson(const wayfinder::slam::SlamRun& run) {
             {"points_fused", m.points_fused},
             {"points_culled", m.points_culled},
             {"keyframes_culled", m.keyframes_culled},
-            {"ba_outliers", m.ba_outliers}}},
+            {"ba_outliers", m.ba_outliers},
+            {"per_keyframe", perKeyFrame(m)}}},
           {"final_ba",
            {{"keyframes", s.final_ba.keyframes},
             {"points", s.final_ba.points},

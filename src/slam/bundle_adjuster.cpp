@@ -167,7 +167,11 @@ LocalBaReport adjust(Map& map, const std::function<std::vector<KeyFrameId>()>& w
   auto lk = map.lock();
   for (size_t i = 0; i < poses.size(); ++i) {
     if (pose_fixed[i]) continue;
-    if (KeyFrame* k = map.keyFrame(pose_ids[i])) k->T_cam_world = blockToPose(poses[i].data());
+    if (KeyFrame* k = map.keyFrame(pose_ids[i])) {
+      const SE3 T = blockToPose(poses[i].data());
+      rep.max_shift_m = std::max(rep.max_shift_m, (T.inverse().translation() - k->centre()).norm());
+      k->T_cam_world = T;
+    }
   }
   for (size_t i = 0; i < obs.size(); ++i) {
     if (!outlier[i]) continue;

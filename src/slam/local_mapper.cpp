@@ -137,10 +137,14 @@ KeyFrameId LocalMapper::insertKeyFrame(Frame* frame) {
 }
 
 void LocalMapper::process(KeyFrameId kf) {
+  KeyFrameMapping rec;
+  rec.kf = kf;
+  rec.frame_start = frame_.load();
   {
     auto lk = map_.lock();
     const KeyFrame* k = map_.keyFrame(kf);
     if (!k) return;
+    rec.frame = static_cast<int>(k->frame_index);
     for (PointId p : k->points)
       if (p != kNoId)
         if (const MapPoint* mp = map_.point(p); mp && mp->first_kf == kf)
@@ -174,6 +178,14 @@ void LocalMapper::process(KeyFrameId kf) {
   stats_.triangulate_ms.push_back(tri_ms);
   stats_.fuse_ms.push_back(fuse_ms);
   stats_.ba_ms.push_back(ba_ms);
+  rec.frame_end = frame_.load();
+  rec.culled = culled;
+  rec.triangulated = tri;
+  rec.fused = fused;
+  rec.ba_outliers = ba.outliers;
+  rec.keyframes_culled = kf_culled;
+  rec.ba_max_shift_m = ba.max_shift_m;
+  stats_.per_keyframe.push_back(rec);
 }
 
 int LocalMapper::cullRecentPoints(KeyFrameId kf) {

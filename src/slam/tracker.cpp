@@ -70,6 +70,7 @@ FrameResult Tracker::track(const FrameInput& in) {
   FrameResult r;
   Frame f;
   f.index = next_index_++;
+  mapper_.noteFrame(f.index);
   f.t_ns = in.t_ns;
   r.index = f.index;
   r.t_ns = f.t_ns;
@@ -93,6 +94,7 @@ FrameResult Tracker::track(const FrameInput& in) {
   f.resetMatches();
   f.global_descriptor = Relocalizer::globalDescriptor(gray);
   r.features = static_cast<int>(f.features.size());
+  r.depth_features = depthFeatures(f);
   r.extract_ms = msSince(t_start);
 
   if (state_ == TrackingState::kNotInitialized) {
@@ -158,6 +160,8 @@ FrameResult Tracker::track(const FrameInput& in) {
       if (has_velocity_) velocity_ = f.T_cam_world * last_.T_cam_world.inverse();
       r.tracked = true;
       r.inliers = f.numInliers();
+      for (size_t i = 0; i < f.points.size(); ++i)
+        r.depth_inliers += f.points[i] != kNoId && !f.outlier[i] && f.features.depth[i] > 0;
       if (needKeyFrame(f)) {
         const auto tk = Clock::now();
         const KeyFrameId kf = mapper_.insertKeyFrame(&f);

@@ -15,6 +15,7 @@ struct LocalBaReport {
   int points = 0;
   int observations = 0;
   int outliers = 0;  ///< observations removed (chi2 above the 95% threshold)
+  double max_shift_m = 0;  ///< largest change of an optimized keyframe's centre
   double ms = 0;     ///< wall time, ms
 };
 

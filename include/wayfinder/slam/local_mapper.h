@@ -18,6 +18,16 @@
 namespace wayfinder::slam {
 
 /// Counters and timings of local mapping (milliseconds per keyframe, in order).
+/// What the mapping of one keyframe did, for diagnosis.
+struct KeyFrameMapping {
+  KeyFrameId kf = 0;
+  int frame = 0;        ///< the keyframe's frame index
+  int frame_start = 0;  ///< the newest frame tracking had begun when the mapping started
+  int frame_end = 0;    ///< ... and when it ended
+  int culled = 0, triangulated = 0, fused = 0, ba_outliers = 0, keyframes_culled = 0;
+  double ba_max_shift_m = 0;
+};
+
 struct MapperStats {
   int keyframes_processed = 0;
   int points_from_depth = 0;
@@ -27,6 +37,7 @@ struct MapperStats {
   int keyframes_culled = 0;
   int ba_outliers = 0;
   std::vector<double> insert_ms, triangulate_ms, fuse_ms, ba_ms, cull_ms;
+  std::vector<KeyFrameMapping> per_keyframe;
 };
 
 /// Builds the map from keyframes.
@@ -58,6 +69,8 @@ class LocalMapper {
   /// Blocks until idle() (returns at once in sequential mode or after shutdown()).
   void waitIdle();
   MapperStats stats() const;
+  /// Tracking tells which frame it is on (for the per-keyframe mapping record).
+  void noteFrame(int index) { frame_.store(index); }
 
   /// All work for one keyframe (culling, triangulation, fusion, BA, keyframe culling), then
   /// the keyframe hook.
@@ -80,6 +93,7 @@ class LocalMapper {
   BoundedQueue<KeyFrameId> queue_;
   std::thread thread_;
   std::atomic<int> busy_{0};
+  std::atomic<int> frame_{0};
   std::mutex idle_mutex_;
   std::condition_variable idle_cv_;                            ///< notified when busy_ drops
   std::vector<std::pair<PointId, KeyFrameId>> recent_points_;  ///< mapper thread only

@@ -37,6 +37,8 @@ struct FrameResult {
   int features = 0;
   int matches = 0;           ///< map-point matches before the final optimization
   int inliers = 0;           ///< after it
+  int depth_features = 0;    ///< features with a depth reading
+  int depth_inliers = 0;     ///< inliers whose feature has depth
   bool keyframe = false;     ///< a keyframe was made from this frame
   bool relocalized = false;  ///< found again in the map after a loss (the pose may jump)
   bool reinit = false;       ///< a new map segment started here (pose predicted, not tracked)
