@@ -28,6 +28,8 @@ std::string OrbExtractorParams::validate() const {
   if (fast_cell_px < 8) os << "fast_cell_px must be >= 8; ";
   if (grid_cols < 1 || grid_rows < 1) os << "grid_cols and grid_rows must be >= 1; ";
   if (!(oversample >= 1.0)) os << "oversample must be >= 1; ";
+  if (!(min_depth_share >= 0.0 && min_depth_share <= 1.0))
+    os << "min_depth_share must be in [0, 1]; ";
   if (!(min_depth_m >= 0.0 && max_depth_m > min_depth_m))
     os << "need 0 <= min_depth_m < max_depth_m; ";
   if (!(baseline_fx > 0.0)) os << "baseline_fx must be > 0; ";
@@ -89,8 +91,32 @@ double OrbExtractor::icAngle(const cv::Mat& img, int x, int y) const {
   return cv::fastAtan2(static_cast<float>(m01), static_cast<float>(m10));
 }
 
-std::vector<cv::KeyPoint> OrbExtractor::detectCandidates(const cv::Mat& gray,
-                                                         const cv::Mat& mask) const {
+// Keeps the n strongest of `kps` by response, but at least `n_depth` of those with depth
+// (`depth_of(kp)`) when there are that many.
+template <class DepthOf>
+void keepStrongest(std::vector<cv::KeyPoint>* kps, int n, int n_depth, const DepthOf& depth_of) {
+  const auto by_response = [](const cv::KeyPoint& a, const cv::KeyPoint& b) {
+    return a.response > b.response;
+  };
+  if (static_cast<int>(kps->size()) <= n) return;
+  std::nth_element(kps->begin(), kps->begin() + n, kps->end(), by_response);
+  const auto in_top = std::count_if(kps->begin(), kps->begin() + n, depth_of);
+  if (in_top >= n_depth || in_top == std::count_if(kps->begin(), kps->end(), depth_of)) {
+    kps->resize(n);  // enough with depth among the strongest anyway
+    return;
+  }
+  // Depth corners first, strongest first; then the rest compete for what is left.
+  auto mid = std::stable_partition(kps->begin(), kps->end(), depth_of);
+  const int nd = static_cast<int>(mid - kps->begin());
+  std::sort(kps->begin(), mid, by_response);
+  const int reserved = std::min({nd, n_depth, n});
+  std::sort(kps->begin() + reserved, kps->end(), by_response);
+  kps->resize(n);
+}
+
+std::vector<cv::KeyPoint> OrbExtractor::detectCandidates(const cv::Mat& gray, const cv::Mat& mask,
+                                                         const cv::Mat& has_depth,
+                                                         std::vector<uint8_t>* with_depth) const {
   const int levels = params_.num_levels;
   pyramid_.resize(levels);
   pyramid_[0] = gray;
@@ -110,12 +136,24 @@ std::vector<cv::KeyPoint> OrbExtractor::detectCandidates(const cv::Mat& gray,
   if (use_mask)
     WF_ASSERT(mask.type() == CV_8UC1 && mask.size() == gray.size(),
               "mask must be CV_8UC1 of the image size");
+  const bool use_depth = !has_depth.empty() && params_.min_depth_share > 0;
   std::vector<cv::KeyPoint> out, level_kps;
   for (int l = 0; l < levels; ++l, per_level *= factor) {
     const cv::Mat& img = pyramid_[l];
     if (img.empty()) break;
+    const double s = level_scale_[l];
+    // Whether level pixel (x, y) has a depth reading (level-0 pixel under it).
+    const auto depth_at = [&](double x, double y) {
+      if (!use_depth) return false;
+      const int x0 = std::min(static_cast<int>(x * s), has_depth.cols - 1);
+      const int y0 = std::min(static_cast<int>(y * s), has_depth.rows - 1);
+      return has_depth.at<uint8_t>(y0, x0) != 0;
+    };
+    const auto kp_depth = [&](const cv::KeyPoint& kp) { return depth_at(kp.pt.x, kp.pt.y); };
     const int budget = static_cast<int>(std::lround(per_level));
     if (budget <= 0) continue;
+    const int depth_budget =
+        use_depth ? static_cast<int>(std::ceil(params_.min_depth_share * budget)) : 0;
     const cv::Rect inner(kEdge - 3, kEdge - 3, img.cols - 2 * (kEdge - 3),
                          img.rows - 2 * (kEdge - 3));
     level_kps.clear();
@@ -126,13 +164,36 @@ std::vector<cv::KeyPoint> OrbExtractor::detectCandidates(const cv::Mat& gray,
       const int cell = params_.fast_cell_px;
       const int gc = (inner.width + cell - 1) / cell, gr = (inner.height + cell - 1) / cell;
       std::vector<uint8_t> occupied(static_cast<size_t>(gc) * gr, 0);
-      for (const auto& kp : level_kps)
-        occupied[std::min(gr - 1, static_cast<int>(kp.pt.y) / cell) * gc +
-                 std::min(gc - 1, static_cast<int>(kp.pt.x) / cell)] = 1;
+      // With depth: 1 = a corner, 2 = a corner with depth; cells with depth but no corner
+      // with depth are searched again, keeping only the new corners with depth.
+      std::vector<uint8_t> cell_has_depth(static_cast<size_t>(gc) * gr, 0);
+      for (const auto& kp : level_kps) {
+        uint8_t& o = occupied[std::min(gr - 1, static_cast<int>(kp.pt.y) / cell) * gc +
+                              std::min(gc - 1, static_cast<int>(kp.pt.x) / cell)];
+        o = std::max<uint8_t>(o, depth_at(kp.pt.x + inner.x, kp.pt.y + inner.y) ? 2 : 1);
+      }
+      // Only when the level is short of corners with depth (else nothing changes).
+      const bool starved =
+          use_depth && std::count_if(level_kps.begin(), level_kps.end(), [&](const auto& kp) {
+                         return depth_at(kp.pt.x + inner.x, kp.pt.y + inner.y);
+                       }) < 2 * depth_budget;
+      if (starved)
+        for (int r = 0; r < gr; ++r)
+          for (int c = 0; c < gc; ++c) {
+            // A coarse look (every 4th level pixel) is enough to know a cell has depth.
+            for (int y = r * cell;
+                 y < std::min((r + 1) * cell, inner.height) && !cell_has_depth[r * gc + c]; y += 4)
+              for (int x = c * cell; x < std::min((c + 1) * cell, inner.width); x += 4)
+                if (depth_at(x + inner.x, y + inner.y)) {
+                  cell_has_depth[r * gc + c] = 1;
+                  break;
+                }
+          }
       std::vector<cv::KeyPoint> cell_kps;
       for (int r = 0; r < gr; ++r) {
         for (int c = 0; c < gc; ++c) {
-          if (occupied[r * gc + c]) continue;
+          const bool depth_search = cell_has_depth[r * gc + c] && occupied[r * gc + c] < 2;
+          if (occupied[r * gc + c] && !depth_search) continue;
           // FAST needs 3 px around a corner: search the cell grown by 3 px, keep its inside.
           const cv::Rect own(c * cell, r * cell, std::min(cell, inner.width - c * cell),
                              std::min(cell, inner.height - r * cell));
@@ -144,13 +205,14 @@ std::vector<cv::KeyPoint> OrbExtractor::detectCandidates(const cv::Mat& gray,
           for (auto& kp : cell_kps) {
             kp.pt.x += grown.x;
             kp.pt.y += grown.y;
-            if (own.contains(cv::Point(static_cast<int>(kp.pt.x), static_cast<int>(kp.pt.y))))
-              level_kps.push_back(kp);
+            if (!own.contains(cv::Point(static_cast<int>(kp.pt.x), static_cast<int>(kp.pt.y))))
+              continue;
+            if (occupied[r * gc + c] && !depth_at(kp.pt.x + inner.x, kp.pt.y + inner.y)) continue;
+            level_kps.push_back(kp);
           }
         }
       }
     }
-    const double s = level_scale_[l];
     std::erase_if(level_kps, [&](cv::KeyPoint& kp) {
       kp.pt.x += inner.x;
       kp.pt.y += inner.y;
@@ -163,21 +225,12 @@ std::vector<cv::KeyPoint> OrbExtractor::detectCandidates(const cv::Mat& gray,
       return mask.at<uint8_t>(y0, x0) == 0;
     });
     // Strongest by FAST score first, then ranked by Harris response (fewer edge responses).
-    const auto by_response = [](const cv::KeyPoint& a, const cv::KeyPoint& b) {
-      return a.response > b.response;
-    };
-    if (static_cast<int>(level_kps.size()) > 2 * budget) {
-      std::nth_element(level_kps.begin(), level_kps.begin() + 2 * budget, level_kps.end(),
-                       by_response);
-      level_kps.resize(2 * budget);
-    }
+    keepStrongest(&level_kps, 2 * budget, 2 * depth_budget, kp_depth);
     for (auto& kp : level_kps)
       kp.response = harrisResponse(img, static_cast<int>(kp.pt.x), static_cast<int>(kp.pt.y));
-    if (static_cast<int>(level_kps.size()) > budget) {
-      std::nth_element(level_kps.begin(), level_kps.begin() + budget, level_kps.end(), by_response);
-      level_kps.resize(budget);
-    }
+    keepStrongest(&level_kps, budget, depth_budget, kp_depth);
     for (auto& kp : level_kps) {
+      if (with_depth) with_depth->push_back(kp_depth(kp) ? 1 : 0);
       kp.pt.x = static_cast<float>(kp.pt.x * s);
       kp.pt.y = static_cast<float>(kp.pt.y * s);
       kp.octave = l;
@@ -198,7 +251,15 @@ Features OrbExtractor::extract(const cv::Mat& image, const cv::Mat& depth_m,
   else
     gray = image;
 
-  std::vector<cv::KeyPoint> candidates = detectCandidates(gray, mask);
+  const bool has_depth = !depth_m.empty();
+  if (has_depth)
+    WF_ASSERT(depth_m.type() == CV_32FC1 && depth_m.size() == gray.size(),
+              "depth must be CV_32FC1 of the image size");
+  cv::Mat depth_valid;
+  if (has_depth && params_.min_depth_share > 0)
+    cv::inRange(depth_m, params_.min_depth_m, params_.max_depth_m, depth_valid);  // NaN: out
+  std::vector<uint8_t> with_depth;
+  std::vector<cv::KeyPoint> candidates = detectCandidates(gray, mask, depth_valid, &with_depth);
   if (candidates.empty()) return out;
 
   // Spread: each grid cell first gets an equal quota of its strongest candidates, then the
@@ -215,22 +276,55 @@ Features OrbExtractor::extract(const cv::Mat& image, const cv::Mat& depth_m,
   std::vector<uint8_t> taken(candidates.size(), 0);
   std::vector<cv::KeyPoint> kept;
   kept.reserve(params_.num_features);
-  for (int idx : order) {
-    const auto& kp = candidates[idx];
+  const auto cellOf = [&](const cv::KeyPoint& kp) {
     const int cx = std::clamp(static_cast<int>(kp.pt.x / cell_w), 0, params_.grid_cols - 1);
     const int cy = std::clamp(static_cast<int>(kp.pt.y / cell_h), 0, params_.grid_rows - 1);
-    int& c = cell_count[cy * params_.grid_cols + cx];
-    if (c < quota) {
-      ++c;
-      taken[idx] = 1;
-      kept.push_back(kp);
+    return cy * params_.grid_cols + cx;
+  };
+  const int reserve =
+      depth_valid.empty() ? 0 : static_cast<int>(params_.min_depth_share * params_.num_features);
+  const auto select = [&](bool reserve_depth) {
+    kept.clear();
+    std::fill(cell_count.begin(), cell_count.end(), 0);
+    std::fill(taken.begin(), taken.end(), 0);
+    // First the reserved share for keypoints with depth, spread over the grid the same way.
+    for (int round = 0; reserve_depth && round < 2 && static_cast<int>(kept.size()) < reserve;
+         ++round)
+      for (int idx : order) {
+        if (static_cast<int>(kept.size()) >= reserve) break;
+        if (!with_depth[idx] || taken[idx]) continue;
+        int& c = cell_count[cellOf(candidates[idx])];
+        if (round == 0 && c >= quota) continue;
+        ++c;
+        taken[idx] = 1;
+        kept.push_back(candidates[idx]);
+      }
+    for (int idx : order) {
+      if (taken[idx]) continue;
+      const auto& kp = candidates[idx];
+      int& c = cell_count[cellOf(kp)];
+      if (c < quota) {
+        ++c;
+        taken[idx] = 1;
+        kept.push_back(kp);
+      }
     }
+    for (int idx : order) {
+      if (static_cast<int>(kept.size()) >= params_.num_features) break;
+      if (taken[idx]) continue;
+      taken[idx] = 1;
+      kept.push_back(candidates[idx]);
+    }
+    if (static_cast<int>(kept.size()) > params_.num_features) kept.resize(params_.num_features);
+  };
+  select(false);
+  // The reserve only when the plain selection is short of keypoints with depth.
+  if (reserve > 0) {
+    int n_depth = 0;
+    for (int idx = 0; idx < static_cast<int>(candidates.size()); ++idx)
+      n_depth += taken[idx] && with_depth[idx];
+    if (n_depth < reserve) select(true);
   }
-  for (int idx : order) {
-    if (static_cast<int>(kept.size()) >= params_.num_features) break;
-    if (!taken[idx]) kept.push_back(candidates[idx]);
-  }
-  if (static_cast<int>(kept.size()) > params_.num_features) kept.resize(params_.num_features);
   // Orientation by intensity centroid on the (unblurred) level image, as ORB defines it.
   for (auto& kp : kept) {
     const double s = level_scale_[kp.octave];
@@ -247,10 +341,6 @@ Features OrbExtractor::extract(const cv::Mat& image, const cv::Mat& depth_m,
   out.u_right.assign(n, -1.0f);
   out.dynamic.assign(n, 0);
   const bool distorted = !camera.distortion.isZero();
-  const bool has_depth = !depth_m.empty();
-  if (has_depth)
-    WF_ASSERT(depth_m.type() == CV_32FC1 && depth_m.size() == gray.size(),
-              "depth must be CV_32FC1 of the image size");
   for (size_t i = 0; i < n; ++i) {
     const cv::Point2f& p = out.keypoints[i].pt;
     // cv::ORB scales level coordinates by s, but the centre of pixel x at a level resized by

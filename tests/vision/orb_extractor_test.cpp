@@ -1,4 +1,6 @@
 #include <gtest/gtest.h>
+
+#include <algorithm>
 #include <wayfinder/core/error.h>
 #include <wayfinder/vision/feature_matcher.h>
 #include <wayfinder/vision/orb_extractor.h>
@@ -86,6 +88,34 @@ TEST(OrbExtractor, WeakTextureIsFoundAtTheLowThreshold) {
   EXPECT_LT(vision::OrbExtractor(only_main).extract(img, cv::Mat(), PinholeCamera{}).size(), 50u);
   const auto f = vision::OrbExtractor().extract(img, cv::Mat(), PinholeCamera{});
   EXPECT_GT(f.size(), 500u);
+}
+
+TEST(OrbExtractor, ReservesAShareForKeypointsWithDepth) {
+  // Strong texture far away (no depth) in the top two thirds, weak texture (contrast 10)
+  // within range in the bottom third: the strongest corners are all without depth.
+  cv::Mat img = texturedImage(5);
+  cv::Mat depth(480, 640, CV_32FC1, cv::Scalar(0.0f));
+  depth.rowRange(320, 480).setTo(2.0f);
+  cv::Mat bottom = img.rowRange(320, 480);
+  bottom.setTo(120);
+  cv::RNG rng(6);
+  for (int i = 0; i < 500; ++i) {
+    const cv::Point c(rng.uniform(0, 640), rng.uniform(0, 160));
+    cv::circle(bottom, c, rng.uniform(2, 12), cv::Scalar(rng.uniform(0, 2) ? 130 : 110), -1);
+  }
+  const auto withDepth = [](const vision::Features& f) {
+    return std::count_if(f.depth.begin(), f.depth.end(), [](float d) { return d > 0; });
+  };
+  vision::OrbExtractorParams none;
+  none.min_depth_share = 0;
+  const auto f0 = vision::OrbExtractor(none).extract(img, depth, PinholeCamera{});
+  const auto f1 = vision::OrbExtractor().extract(img, depth, PinholeCamera{});
+  EXPECT_LT(withDepth(f0), 120) << "the test scene should starve depth without the reserve";
+  EXPECT_GE(withDepth(f1), 300) << "30% of 1000 reserved for keypoints with depth";
+  EXPECT_GE(f1.size(), 900u);
+  // Depth that covers everything changes nothing about the count.
+  const cv::Mat all(480, 640, CV_32FC1, cv::Scalar(2.0f));
+  EXPECT_GE(vision::OrbExtractor().extract(texturedImage(), all, PinholeCamera{}).size(), 900u);
 }
 
 TEST(OrbExtractor, OrientationMakesDescriptorsRotationInvariant) {

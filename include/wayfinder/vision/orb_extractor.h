@@ -25,6 +25,12 @@ struct OrbExtractorParams {
   double min_depth_m = 0.1;    ///< depth readings below this are no depth, m
   double max_depth_m = 8.0;    ///< depth readings above this are no depth, m
   double baseline_fx = 40.0;   ///< virtual stereo baseline times fx, for u_right, m*px
+  /// Share of the features reserved for keypoints with a depth reading when a depth image is
+  /// given (0: none). When most texture lies beyond the sensor's range, the strongest corners
+  /// are all far and tracking turns monocular: translation and scale then drift (a simulated
+  /// library, its bookshelves beyond 5 m, lost 0.5 m in 3 s). Cells holding depth but no
+  /// corner with depth are also searched at fast_min_threshold.
+  double min_depth_share = 0.3;
   /// Depth noise of the sensor: std sigma_z = depth_sigma_1m * z^2, m (0: unknown; the
   /// pose and BA residuals then weight depth like a pixel). 0.0017: Kinect-type random error
   /// 1.5 mm at 1 m (Khoshelham & Elberink 2012) plus 1/8 px disparity quantization (0.8 mm).
@@ -65,8 +71,12 @@ class OrbExtractor {
 
  private:
   /// FAST corners of every pyramid level (level-0 coordinates, octave set), the strongest by
-  /// Harris response per level in proportion to its area; builds pyramid_.
-  std::vector<cv::KeyPoint> detectCandidates(const cv::Mat& gray, const cv::Mat& mask) const;
+  /// Harris response per level in proportion to its area; builds pyramid_. `has_depth`
+  /// (CV_8UC1, level 0, may be empty) marks pixels with a depth reading; those corners get
+  /// at least min_depth_share of each level's budget, and `with_depth[i]` says which they are.
+  std::vector<cv::KeyPoint> detectCandidates(const cv::Mat& gray, const cv::Mat& mask,
+                                             const cv::Mat& has_depth,
+                                             std::vector<uint8_t>* with_depth) const;
   /// Orientation (degrees) of the patch around level pixel (x, y) by intensity centroid.
   double icAngle(const cv::Mat& img, int x, int y) const;
 
