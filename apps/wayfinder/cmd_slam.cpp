@@ -385,6 +385,10 @@ void addCommand_slam(CLI::App& app) {
                   "depth noise std at 1 m (grows with z^2) weighting depth residuals, m; 0: "
                   "weight depth like a pixel (u_right residual)")
       ->capture_default_str();
+  cmd->add_option("--depth-share", o->tuning.orb.min_depth_share,
+                  "share of the features reserved for keypoints with depth when a frame is "
+                  "short of them (0: strongest corners only)")
+      ->capture_default_str();
   cmd->add_option("--refine", o->tuning.refine_trajectory,
                   "re-optimize every frame's pose against the final map for --out (0: poses "
                   "as tracked, relative to their keyframes)")
