@@ -37,7 +37,7 @@ struct LocalPlan {
   bool straight_free = false;              ///< scan mode: straight on (0 deg) is free too
   /// The nearest blocked point (map obstacle or extra point, not inflated) within 1.5 m, m
   std::optional<Eigen::Vector2d> nearest_blocked;
-  LocalCue cue = LocalCue::kStop;          ///< straight / veer / stop
+  LocalCue cue = LocalCue::kStop;  ///< straight / veer / stop
 };
 
 /// Planner settings.

@@ -14,9 +14,9 @@ struct LocalBaReport {
   int fixed = 0;      ///< keyframes held constant (observe the points, outside the window)
   int points = 0;
   int observations = 0;
-  int outliers = 0;  ///< observations removed (chi2 above the 95% threshold)
+  int outliers = 0;        ///< observations removed (chi2 above the 95% threshold)
   double max_shift_m = 0;  ///< largest change of an optimized keyframe's centre
-  double ms = 0;     ///< wall time, ms
+  double ms = 0;           ///< wall time, ms
 };
 
 /// Optimizes the poses of `kf` and its best `params.ba_window` covisible keyframes and all the
