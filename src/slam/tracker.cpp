@@ -99,7 +99,7 @@ FrameResult Tracker::track(const FrameInput& in) {
 
   if (state_ == TrackingState::kNotInitialized) {
     f.T_cam_world = SE3();
-    if (depthFeatures(f) >= params_.tracker.min_init_points) {
+    if (r.depth_features >= params_.tracker.min_init_points) {
       const auto t0 = Clock::now();
       const KeyFrameId kf = mapper_.insertKeyFrame(&f);
       f.ref_kf = ref_kf_ = kf;
@@ -234,7 +234,7 @@ void Tracker::handleLoss(Frame* f, FrameResult* r, bool was_lost, const std::str
   if (!tp.reinit) return;
   // Relocalization has its chance on frames that could start a map (a covered lens does not
   // count); then a new segment starts here. 1 ms slack: frame times are rounded to ns.
-  const int with_depth = depthFeatures(*f);
+  const int with_depth = r->depth_features;  // counted when the frame was extracted
   if (with_depth < tp.min_reinit_points) return;
   if (mappable_lost_++ == 0) mappable_t_ns_ = f->t_ns;
   const bool waited = mappable_lost_ >= tp.reinit_after_frames ||
