@@ -40,6 +40,7 @@ struct SlamOptions {
   wayfinder::slam::SlamParams tuning;       // BA window, close depth: for parameter studies
   std::string dynamic = "both", debug_dir;  // crowd: dynamic-feature rejection
   std::string detector_model;               // crowd: adapted HOG SVM (`wayfinder crowd adapt`)
+  std::vector<std::string> dynamic_set;     // crowd: filter parameters, name=value
   std::string reinit = "on";                // new map segment after a loss in unmapped space
 };
 
@@ -185,6 +186,7 @@ void runOnce(const SlamOptions& o) {
     dyn.debug_dir = o.debug_dir;
     if (!o.detector_model.empty())
       dyn.hog.svm = wayfinder::vision::loadLinearHogModel(o.detector_model).w;
+    for (const auto& kv : o.dynamic_set) wayfinder::slam::setDynamicParam(&dyn, kv);
     filter = wayfinder::slam::makeDynamicFilter(dyn, ds.camera());
     ro.filter = filter;
   }
@@ -423,6 +425,9 @@ void addCommand_slam(CLI::App& app) {
                   "person masks, for diagnosis)")
       ->capture_default_str();
   cmd->add_option("--debug-dir", o->debug_dir, "write dynamic masks and per-frame statistics here");
+  cmd->add_option("--dynamic-set", o->dynamic_set,
+                  "set a crowd filter parameter, name=value (repeatable; names in "
+                  "docs/crowds.md, e.g. carry_frames=20)");
   cmd->add_option("--detector-model", o->detector_model,
                   "person detector SVM adapted by `wayfinder crowd adapt --save`");
   cmd->add_flag("--bench", o->bench, "benchmark against OpenCV RgbdOdometry on each --dataset");

@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <ctime>
 #include <filesystem>
 #include <opencv2/calib3d.hpp>
@@ -99,6 +100,19 @@ cv::Mat appearedInFront(const cv::Mat& depth, const cv::Mat& prev_min, const cv:
   }
   return out;
 }
+/// How widely points spread over the image: over a grid of `cells` x (3/4 cells) cells, the
+/// sum per cell of its points counted up to `cap`.
+int imageSpread(const std::vector<cv::Point2f>& pts, int width, int height, int cells, int cap) {
+  const int gx = cells, gy = std::max(1, cells * 3 / 4);
+  std::vector<int> n(static_cast<size_t>(gx * gy), 0);
+  int score = 0;
+  for (const auto& q : pts) {
+    const int cx = std::clamp(static_cast<int>(q.x * gx / width), 0, gx - 1);
+    const int cy = std::clamp(static_cast<int>(q.y * gy / height), 0, gy - 1);
+    if (n[cy * gx + cx]++ < cap) ++score;
+  }
+  return score;
+}
 }  // namespace
 
 DynamicMode parseDynamicMode(const std::string& s) {
@@ -139,6 +153,8 @@ std::string MotionConsistencyParams::validate() const {
   if (min_seeds < 1) return "min_seeds must be >= 1";
   if (!(region_moving_fraction >= 0 && region_moving_fraction <= 1))
     return "region_moving_fraction must be in [0, 1]";
+  if (!(region_strong_fraction >= 0 && region_strong_fraction <= 1))
+    return "region_strong_fraction must be in [0, 1]";
   if (work_width_px < 80) return "work_width_px must be >= 80";
   if (!(dense_abs_m >= 0 && dense_rel >= 0)) return "dense_abs_m and dense_rel must be >= 0";
   if (dense_min_px < 1 || dense_min_tracks < 0) return "dense_min_px >= 1, dense_min_tracks >= 0";
@@ -146,6 +162,8 @@ std::string MotionConsistencyParams::validate() const {
     return "dense_moving_fraction must be in [0, 1]";
   if (carry_frames < 0 || carry_frames > 250) return "carry_frames must be in [0, 250]";
   if (dense_gap_frames < 0 || dense_gap_frames > 60) return "dense_gap_frames must be in [0, 60]";
+  if (spread_cells < 0 || spread_cells > 64 || spread_cap < 1)
+    return "spread_cells must be in [0, 64] and spread_cap >= 1";
   if (!(carry_radius_m > 0) || veto_radius_px < 0) return "carry_radius_m > 0, veto_radius_px >= 0";
   return {};
 }
@@ -212,6 +230,7 @@ MotionResult MotionConsistency::update(const cv::Mat& grey_full, const cv::Mat& 
     for (size_t i = 0; i < b.size(); ++i) r.points[i] = b[i] * (1.0 / s);
     r.moving.assign(b.size(), 0);
     std::vector<uint8_t> checked(b.size(), 0);  // passed the reprojection and depth checks
+    std::vector<uint8_t> edge(b.size(), 0);     // on a depth edge: the epipolar check only
     cv::Mat appeared;  // work resolution: surfaces in front of what the previous frame saw
     if (static_cast<int>(sa.size()) >= p_.min_static_points) {
       // Camera motion from the likely-static tracks with depth (PnP RANSAC): it predicts
@@ -219,9 +238,14 @@ MotionResult MotionConsistency::update(const cv::Mat& grey_full, const cv::Mat& 
       // F comes from the 2D tracks alone (RANSAC), which is degenerate on planar scenes.
       std::vector<cv::Point3f> X;
       std::vector<cv::Point2f> u;
+      std::vector<cv::Point2f> nd0, nd1;  // tracks without depth, full resolution
       for (size_t i = 0; i < sa.size(); ++i) {
         const float d0 = depthAt(prev_depth_, sa[i]);
-        if (d0 <= 0) continue;
+        if (d0 <= 0) {
+          nd0.push_back(sa[i] * (1.0 / s));
+          nd1.push_back(sb[i] * (1.0 / s));
+          continue;
+        }
         const Eigen::Vector3d P = cam_.unproject(Eigen::Vector2d(sa[i].x / s, sa[i].y / s), d0);
         X.emplace_back(P.x(), P.y(), P.z());
         u.push_back(sb[i] * (1.0 / s));
@@ -234,10 +258,73 @@ MotionResult MotionConsistency::update(const cv::Mat& grey_full, const cv::Mat& 
       if (static_cast<int>(X.size()) >= p_.min_static_points) {
         cv::Mat rvec, tvec;
         std::vector<int> pin;
-        if (cv::solvePnPRansac(X, u, K, cv::noArray(), rvec, tvec, false, 100,
-                               static_cast<float>(p_.pnp_ransac_px), 0.99, pin,
-                               cv::SOLVEPNP_AP3P) &&
-            static_cast<int>(pin.size()) >= p_.min_static_points) {
+        const auto ransac = [&](const std::vector<int>& sub, int min_inliers, cv::Mat* rv,
+                                cv::Mat* tv, std::vector<int>* inl) {
+          std::vector<cv::Point3f> Xs;
+          std::vector<cv::Point2f> us;
+          for (int k : sub) Xs.push_back(X[k]), us.push_back(u[k]);
+          std::vector<int> in_sub;
+          inl->clear();
+          if (static_cast<int>(sub.size()) < min_inliers ||
+              !cv::solvePnPRansac(Xs, us, K, cv::noArray(), *rv, *tv, false, 100,
+                                  static_cast<float>(p_.pnp_ransac_px), 0.99, in_sub,
+                                  cv::SOLVEPNP_AP3P))
+            return false;
+          for (int k : in_sub) inl->push_back(sub[k]);
+          return static_cast<int>(inl->size()) >= min_inliers;
+        };
+        // Support of a camera motion: its PnP inliers plus the tracks without depth on their
+        // epipolar lines (or, without translation, where the rotation puts them), by spread.
+        const auto support = [&](const cv::Mat& rv, const cv::Mat& tv,
+                                 const std::vector<int>& inl) {
+          cv::Matx33d Rh;
+          cv::Rodrigues(rv, Rh);
+          const cv::Vec3d th(tv);
+          const cv::Matx33d Ki = K.inv();
+          const cv::Matx33d tx(0, -th[2], th[1], th[2], 0, -th[0], -th[1], th[0], 0);
+          const cv::Matx33d F = Ki.t() * tx * Rh * Ki, H = K * Rh * Ki;
+          const bool moved = cv::norm(th) > 1e-4;
+          std::vector<cv::Point2f> pts;
+          for (int k : inl) pts.push_back(u[k]);
+          for (size_t j = 0; j < nd0.size(); ++j) {
+            const cv::Vec3d x0(nd0[j].x, nd0[j].y, 1.0);
+            double d;
+            if (moved) {
+              const cv::Vec3d l = F * x0;
+              const double den = std::hypot(l[0], l[1]);
+              d = den > 0 ? std::abs(l[0] * nd1[j].x + l[1] * nd1[j].y + l[2]) / den : 0;
+            } else {
+              const cv::Vec3d q = H * x0;
+              d = q[2] > 0 ? std::hypot(q[0] / q[2] - nd1[j].x, q[1] / q[2] - nd1[j].y) : 1e9;
+            }
+            if (d <= p_.epipolar_px) pts.push_back(nd1[j]);
+          }
+          return imageSpread(pts, cam_.width, cam_.height, p_.spread_cells, p_.spread_cap);
+        };
+        std::vector<int> all(X.size());
+        for (size_t k = 0; k < X.size(); ++k) all[k] = static_cast<int>(k);
+        bool found = ransac(all, p_.min_static_points, &rvec, &tvec, &pin);
+        // The largest consensus is not always the static scene: a textured person near the
+        // camera can hold most of the corners with depth. The tracks it leaves out get a
+        // hypothesis of their own, and the one with the wider support wins.
+        const int min2 = std::max(8, p_.min_static_points / 2);
+        if (found && p_.spread_cells > 0 && static_cast<int>(X.size() - pin.size()) >= min2) {
+          std::vector<uint8_t> used(X.size(), 0);
+          for (int k : pin) used[k] = 1;
+          std::vector<int> rest;
+          for (size_t k = 0; k < X.size(); ++k)
+            if (!used[k]) rest.push_back(static_cast<int>(k));
+          cv::Mat rvec2, tvec2;
+          std::vector<int> pin2;
+          if (ransac(rest, min2, &rvec2, &tvec2, &pin2)) {
+            const int s1 = support(rvec, tvec, pin), s2 = support(rvec2, tvec2, pin2);
+            if (s2 > s1) {
+              rvec = rvec2, tvec = tvec2, pin = std::move(pin2);
+              r.second_hypothesis = 1;
+            }
+          }
+        }
+        if (found) {
           std::vector<cv::Point3f> Xi;
           std::vector<cv::Point2f> ui;
           for (int k : pin) Xi.push_back(X[k]), ui.push_back(u[k]);
@@ -302,6 +389,7 @@ MotionResult MotionConsistency::update(const cv::Mat& grey_full, const cv::Mat& 
         const float lo0 = depthAt(prev_lo, a[i]), hi0 = depthAt(prev_hi, a[i]);
         if (lo0 <= 0 || hi0 - lo0 > std::max(p_.depth_abs_m, p_.depth_rel * d0)) {
           ++r.on_edge;
+          edge[i] = 1;
           continue;
         }
         const Eigen::Vector3d P = cam_.unproject(Eigen::Vector2d(fa.x, fa.y), d0);
@@ -357,7 +445,7 @@ MotionResult MotionConsistency::update(const cv::Mat& grey_full, const cv::Mat& 
     // (each within grow_radius of its bounding box), then moving tracks not yet covered.
     if (r.valid && !depth.empty()) {
       cv::Mat labels = cv::Mat::zeros(depth.size(), CV_32S);
-      std::vector<int> seeds(1, 0);
+      std::vector<int> seeds(1, 0), strong(1, 0);  // moving tracks, and those off depth edges
       std::vector<uint8_t> dense(1, 0);
       if (!appeared.empty()) {
         cv::Mat cl, cs, cc;
@@ -384,6 +472,7 @@ MotionResult MotionConsistency::update(const cv::Mat& grey_full, const cv::Mat& 
                          &labels) == 0)
             continue;
           seeds.push_back(0);
+          strong.push_back(0);
           dense.push_back(1);
         }
       }
@@ -395,6 +484,7 @@ MotionResult MotionConsistency::update(const cv::Mat& grey_full, const cv::Mat& 
         const int existing = labels.at<int>(q);
         if (existing > 0) {
           ++seeds[existing];
+          strong[existing] += !edge[i];
           continue;
         }
         const float d = depth.at<float>(q);
@@ -416,6 +506,7 @@ MotionResult MotionConsistency::update(const cv::Mat& grey_full, const cv::Mat& 
         growRegion(depth, {q}, d, static_cast<float>(p_.grow_tolerance_m),
                    cv::Rect(q.x - half, q.y - half, 2 * half + 1, 2 * half + 1), label, &labels);
         seeds.push_back(1);
+        strong.push_back(!edge[i]);
         dense.push_back(0);
       }
       // Carried over: consistent tracks that started on the last frame's moving regions keep a
@@ -448,6 +539,7 @@ MotionResult MotionConsistency::update(const cv::Mat& grey_full, const cv::Mat& 
           growRegion(depth, {q}, d, static_cast<float>(p_.grow_tolerance_m),
                      cv::Rect(q.x - half, q.y - half, 2 * half + 1, 2 * half + 1), label, &labels);
           seeds.push_back(0);
+          strong.push_back(0);
           dense.push_back(0);
           carried.push_back(1);
           age.push_back(a1);
@@ -468,7 +560,9 @@ MotionResult MotionConsistency::update(const cv::Mat& grey_full, const cv::Mat& 
                   : dense[l] ? (tracks[l] < p_.dense_min_tracks ||
                                 seeds[l] >= p_.dense_moving_fraction * tracks[l])
                              : (seeds[l] >= p_.min_seeds &&
-                                seeds[l] >= p_.region_moving_fraction * tracks[l]);
+                                (seeds[l] >= p_.region_moving_fraction * tracks[l] ||
+                                 (strong[l] >= p_.min_seeds &&
+                                  strong[l] >= p_.region_strong_fraction * tracks[l])));
       cv::Mat small = cv::Mat::zeros(depth.size(), CV_8U);
       for (int y = 0; y < labels.rows; ++y)
         for (int x = 0; x < labels.cols; ++x) {
@@ -521,6 +615,71 @@ std::string DynamicFilterParams::validate() const {
   return {};
 }
 
+void setDynamicParam(DynamicFilterParams* p, const std::string& kv) {
+  const auto eq = kv.find('=');
+  if (eq == std::string::npos || eq == 0)
+    throw InputError("dynamic parameter must be name=value, not '" + kv + "'");
+  const std::string name = kv.substr(0, eq), text = kv.substr(eq + 1);
+  char* end = nullptr;
+  const double v = std::strtod(text.c_str(), &end);
+  if (text.empty() || end == nullptr || *end != '\0' || !std::isfinite(v))
+    throw InputError("dynamic parameter " + name + ": '" + text + "' is not a number");
+  MotionConsistencyParams& m = p->motion;
+  const std::pair<const char*, double*> reals[] = {
+      {"corner_quality", &m.corner_quality},
+      {"fb_max_px", &m.fb_max_px},
+      {"epipolar_px", &m.epipolar_px},
+      {"reproj_px", &m.reproj_px},
+      {"pnp_ransac_px", &m.pnp_ransac_px},
+      {"depth_rel", &m.depth_rel},
+      {"depth_abs_m", &m.depth_abs_m},
+      {"grow_tolerance_m", &m.grow_tolerance_m},
+      {"grow_radius_m", &m.grow_radius_m},
+      {"region_moving_fraction", &m.region_moving_fraction},
+      {"region_strong_fraction", &m.region_strong_fraction},
+      {"dense_abs_m", &m.dense_abs_m},
+      {"dense_rel", &m.dense_rel},
+      {"dense_moving_fraction", &m.dense_moving_fraction},
+      {"carry_radius_m", &m.carry_radius_m},
+      {"veto_radius_px", &m.veto_radius_px},
+      {"person_moving_fraction", &p->person_moving_fraction},
+      {"detect_scale", &p->detect_scale}};
+  const std::pair<const char*, int*> ints[] = {
+      {"max_corners", &m.max_corners},
+      {"corner_min_distance_px", &m.corner_min_distance_px},
+      {"lk_window_px", &m.lk_window_px},
+      {"lk_levels", &m.lk_levels},
+      {"min_static_points", &m.min_static_points},
+      {"min_seeds", &m.min_seeds},
+      {"work_width_px", &m.work_width_px},
+      {"dense_min_px", &m.dense_min_px},
+      {"dense_min_tracks", &m.dense_min_tracks},
+      {"carry_frames", &m.carry_frames},
+      {"dense_gap_frames", &m.dense_gap_frames},
+      {"spread_cells", &m.spread_cells},
+      {"spread_cap", &m.spread_cap},
+      {"detect_every", &p->detect_every},
+      {"person_min_tracks", &p->person_min_tracks},
+      {"hold_frames", &p->hold_frames},
+      {"dilate_px", &p->dilate_px}};
+  for (const auto& [n, f] : reals)
+    if (name == n) {
+      *f = v;
+      return;
+    }
+  for (const auto& [n, f] : ints)
+    if (name == n) {
+      if (v != std::floor(v)) throw InputError("dynamic parameter " + name + " must be an integer");
+      *f = static_cast<int>(v);
+      return;
+    }
+  if (name == "dense_check" || name == "mask_extraction") {
+    (name == "dense_check" ? m.dense_check : p->mask_extraction) = v != 0;
+    return;
+  }
+  throw InputError("unknown dynamic parameter '" + name + "'");
+}
+
 DynamicFeatureFilter::DynamicFeatureFilter(const DynamicFilterParams& params,
                                            const PinholeCamera& camera)
     : p_(params), cam_(camera) {
@@ -541,7 +700,7 @@ DynamicFeatureFilter::DynamicFeatureFilter(const DynamicFilterParams& params,
     std::fprintf(f,
                  "frame,t,features,flagged,people,people_moving,tracks,tracks_moving,"
                  "detect_ms,motion_ms,total_ms,detect_cpu_ms,motion_cpu_ms,total_cpu_ms,"
-                 "by_epipolar,by_reprojection,by_depth,on_edge,appeared_px\n");
+                 "by_epipolar,by_reprojection,by_depth,on_edge,appeared_px,second_hypothesis\n");
     std::fclose(f);
     f = std::fopen((p_.debug_dir + "/features.csv").c_str(), "w");
     if (!f) throw IoError("dynamic filter: cannot write " + p_.debug_dir + "/features.csv");
@@ -659,6 +818,7 @@ void DynamicFeatureFilter::computeMask(const FrameInput& in) {
   st.by_depth = mr.by_depth;
   st.on_edge = mr.on_edge;
   st.appeared_px = mr.appeared_px;
+  st.second_hypothesis = mr.second_hypothesis;
   pending_ = st;
   pending_t_ = in.t_ns;
   has_pending_ = true;
@@ -681,11 +841,12 @@ void DynamicFeatureFilter::flagDynamic(const FrameInput& in, vision::Features* f
     cv::imwrite(p_.debug_dir + name, mask);
     const double t = static_cast<double>(in.t_ns) * 1e-9;
     if (std::FILE* o = std::fopen((p_.debug_dir + "/stats.csv").c_str(), "a")) {
-      std::fprintf(o, "%lld,%.6f,%d,%d,%d,%d,%d,%d,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%d,%d,%d,%d,%d\n",
-                   static_cast<long long>(frame_), t, st.features, st.flagged, st.people,
-                   st.people_moving, st.tracks, st.tracks_moving, st.detect_ms, st.motion_ms,
-                   st.total_ms, st.detect_cpu_ms, st.motion_cpu_ms, st.total_cpu_ms, st.by_epipolar,
-                   st.by_reprojection, st.by_depth, st.on_edge, st.appeared_px);
+      std::fprintf(
+          o, "%lld,%.6f,%d,%d,%d,%d,%d,%d,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%d,%d,%d,%d,%d,%d\n",
+          static_cast<long long>(frame_), t, st.features, st.flagged, st.people, st.people_moving,
+          st.tracks, st.tracks_moving, st.detect_ms, st.motion_ms, st.total_ms, st.detect_cpu_ms,
+          st.motion_cpu_ms, st.total_cpu_ms, st.by_epipolar, st.by_reprojection, st.by_depth,
+          st.on_edge, st.appeared_px, st.second_hypothesis);
       std::fclose(o);
     }
     if (std::FILE* o = std::fopen((p_.debug_dir + "/features.csv").c_str(), "a")) {

@@ -210,6 +210,16 @@ TEST(DynamicFeatureFilter, ParsesModesAndValidates) {
   DynamicFilterParams off;
   off.mode = DynamicMode::kOff;
   EXPECT_EQ(makeDynamicFilter(off, camera()), nullptr);
+  DynamicFilterParams set;
+  setDynamicParam(&set, "carry_frames=20");
+  setDynamicParam(&set, "region_moving_fraction=0.25");
+  EXPECT_EQ(set.motion.carry_frames, 20);
+  EXPECT_DOUBLE_EQ(set.motion.region_moving_fraction, 0.25);
+  EXPECT_THROW(setDynamicParam(&set, "carry_frames=2.5"), InputError);
+  EXPECT_THROW(setDynamicParam(&set, "carry_frames="), InputError);
+  EXPECT_THROW(setDynamicParam(&set, "no_such_thing=1"), InputError);
+  EXPECT_THROW(setDynamicParam(&set, "carry_frames"), InputError);
+  EXPECT_THROW(setDynamicParam(&set, "dilate_px=4px"), InputError);
   DynamicFilterParams bad;
   bad.motion.epipolar_px = 0;
   EXPECT_THROW(DynamicFeatureFilter(bad, camera()), InputError);
@@ -281,6 +291,74 @@ TEST(MotionConsistency, KeptPyramidTracksLikeAFreshOne) {
     EXPECT_FLOAT_EQ(a.points[i].x, b.points[i].x) << i;
     EXPECT_FLOAT_EQ(a.points[i].y, b.points[i].y) << i;
   }
+}
+
+TEST(MotionConsistency, TexturedPersonHoldingMostCornersIsNotTakenForTheScene) {
+  // A near, finely textured object holds most of the corners with depth (the background is
+  // dull, and beyond the depth range right of x = 420 px); it turns in the image plane while
+  // the camera moves right. The largest PnP consensus is the object; the scene's, with the
+  // tracks without depth on its epipolar lines, spreads over far more of the image and wins.
+  const PinholeCamera c = camera();
+  const cv::Rect box(200, 110, 260, 250);
+  constexpr double kDepth = 1.5;
+  cv::Mat bg = texture(1), obj = texture(2);
+  bg.convertTo(bg, CV_8U, 0.5, 64);  // lower contrast: weaker corners than the object's
+  const cv::Mat bgd = backgroundDepth();
+  Pair p;
+  p.grey0 = bg.clone();
+  p.depth0 = bgd.clone();
+  const cv::Rect far(420, 0, 220, 480);
+  p.depth0(far).setTo(0);
+  obj(box).copyTo(p.grey0(box));
+  p.depth0(box).setTo(kDepth);
+  cv::Mat mx(480, 640, CV_32F), my(480, 640, CV_32F);
+  for (int y = 0; y < 480; ++y)
+    for (int x = 0; x < 640; ++x) {
+      mx.at<float>(y, x) = static_cast<float>(x + c.fx * kTx / bgd.at<float>(y, x));
+      my.at<float>(y, x) = static_cast<float>(y);
+    }
+  cv::remap(bg, p.grey1, mx, my, cv::INTER_LINEAR, cv::BORDER_REFLECT);
+  cv::remap(bgd, p.depth1, mx, my, cv::INTER_NEAREST, cv::BORDER_REFLECT);
+  p.depth1(far).setTo(0);
+  const cv::Rect box1 = box + cv::Point(-static_cast<int>(std::lround(c.fx * kTx / kDepth)), 0);
+  cv::Mat turned;
+  const cv::Point2f centre(box.x + box.width / 2.f, box.y + box.height / 2.f);
+  cv::warpAffine(obj, turned, cv::getRotationMatrix2D(centre, 6.0, 1.0), obj.size());
+  turned(box).copyTo(p.grey1(box1));
+  p.depth1(box1).setTo(kDepth);
+  // Its rim is left out (the corners of the turned square leave the box).
+  const cv::Rect inner(box1.x + 30, box1.y + 30, box1.width - 60, box1.height - 60);
+  const cv::Rect outer(box1.x - 8, box1.y - 8, box1.width + 16, box1.height + 16);
+  auto run = [&](int spread_cells, double* in_share, double* out_share) {
+    MotionConsistencyParams prm;
+    prm.spread_cells = spread_cells;
+    MotionConsistency mc(prm, c);
+    mc.update(p.grey0, p.depth0);
+    const MotionResult r = mc.update(p.grey1, p.depth1);
+    ASSERT_TRUE(r.valid);
+    int in = 0, in_moving = 0, out = 0, out_moving = 0;
+    for (size_t i = 0; i < r.points.size(); ++i) {
+      const cv::Point q(cvRound(r.points[i].x), cvRound(r.points[i].y));
+      if (inner.contains(q)) {
+        ++in;
+        in_moving += r.moving[i];
+      } else if (!outer.contains(q)) {
+        ++out;
+        out_moving += r.moving[i];
+      }
+    }
+    ASSERT_GT(in, out) << "the object must hold most of the tracks for this test";
+    ASSERT_GE(out, 30);
+    *in_share = static_cast<double>(in_moving) / in;
+    *out_share = static_cast<double>(out_moving) / out;
+  };
+  double in_share = 0, out_share = 0;
+  run(8, &in_share, &out_share);
+  EXPECT_GT(in_share, 0.8) << "the object moves";
+  EXPECT_LT(out_share, 0.1) << "the scene does not";
+  run(0, &in_share, &out_share);  // the largest consensus alone: the object is the "scene"
+  EXPECT_LT(in_share, 0.2);
+  EXPECT_GT(out_share, 0.5);
 }
 
 }  // namespace

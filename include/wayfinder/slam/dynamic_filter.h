@@ -50,8 +50,14 @@ struct MotionConsistencyParams {
   double grow_tolerance_m = 0.25;    ///< region growing: |depth - seed depth| at most this, m
   double grow_radius_m = 0.5;        ///< region growing: window half-size at the seed's depth, m
   int min_seeds = 2;                 ///< moving seeds needed within a grown region to keep it
-  double region_moving_fraction = 0.4;  ///< ... and this share of the region's tracks
-  int work_width_px = 320;              ///< images are resized to this width for flow and growing
+  double region_moving_fraction = 0.4;  ///< ... and this share of the region's tracks, or:
+  /// ... min_seeds moving tracks off depth edges (failing the reprojection or depth check, not
+  /// only the epipolar one) and this share. A walking person's torso often moves too little per
+  /// frame and only limbs fail the checks: with the 0.4 share alone such people were dropped
+  /// (walking_halfsphere mask recall 0.63 -> ~0.9, docs/crowds.md Round 7); occlusion-edge
+  /// tracks of a static object fail the epipolar check only, so they do not count here.
+  double region_strong_fraction = 0.05;
+  int work_width_px = 320;  ///< images are resized to this width for flow and growing
   /// Dense check: a pixel whose surface lies in front of what the previous frame saw along its
   /// ray (camera motion from the static tracks) is on a moving object; its components seed
   /// region growing like moving tracks.
@@ -74,6 +80,12 @@ struct MotionConsistencyParams {
   /// Off: with 6 (and dense_moving_fraction 0) mask recall rose (walking_halfsphere pixel
   /// recall 0.57 -> 0.67) but precision fell and station_crowd lost more frames.
   int dense_gap_frames = 0;
+  /// The camera motion is the PnP consensus whose inliers spread over more of the image: the
+  /// tracks left out of the largest consensus get a second hypothesis (a textured person near
+  /// the camera can hold most corners); spread = over spread_cells x (3/4 spread_cells) cells,
+  /// each cell's inliers counted up to spread_cap. 0: the largest consensus, as before.
+  int spread_cells = 8;
+  int spread_cap = 3;
   /// Empty when valid; otherwise what is wrong.
   std::string validate() const;
 };
@@ -86,8 +98,9 @@ struct MotionResult {
   cv::Mat moving_mask;              ///< CV_8U full size, 255 on grown moving regions
   int static_used = 0;              ///< tracks that estimated F and the motion
   int by_epipolar = 0, by_reprojection = 0, by_depth = 0;  ///< tracks failing each check
-  int on_edge = 0;      ///< tracks on a depth edge (epipolar check only)
-  int appeared_px = 0;  ///< work pixels in front of what the previous frame saw
+  int on_edge = 0;            ///< tracks on a depth edge (epipolar check only)
+  int appeared_px = 0;        ///< work pixels in front of what the previous frame saw
+  int second_hypothesis = 0;  ///< 1 when the camera motion came from the second PnP consensus
 };
 
 /// Frame-to-frame motion-consistency checker. Not thread-safe (keeps the previous frame).
@@ -136,6 +149,11 @@ struct DynamicFilterParams {
   std::string validate() const;
 };
 
+/// Sets one parameter from "name=value" (the field names of DynamicFilterParams and, for the
+/// motion check, of MotionConsistencyParams, e.g. "carry_frames=20"); throws InputError for an
+/// unknown name or a value that is not a number. Validation happens when the filter is built.
+void setDynamicParam(DynamicFilterParams* p, const std::string& name_value);
+
 /// Per-frame statistics of DynamicFeatureFilter.
 struct DynamicFrameStats {
   int features = 0, flagged = 0;                      ///< keypoints, and those flagged dynamic
@@ -145,6 +163,7 @@ struct DynamicFrameStats {
   double detect_cpu_ms = 0, motion_cpu_ms = 0, total_cpu_ms = 0;        ///< thread CPU time, ms
   int by_epipolar = 0, by_reprojection = 0, by_depth = 0, on_edge = 0;  ///< see MotionResult
   int appeared_px = 0;                                                  ///< see MotionResult
+  int second_hypothesis = 0;                                            ///< see MotionResult
 };
 
 /// FeatureFilter fusing person detection and motion consistency: a feature is dynamic if it
