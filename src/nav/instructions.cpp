@@ -300,6 +300,7 @@ void InstructionEngine::release(Candidate c, TimeNs t, std::vector<GuidanceEvent
     const double dur = wordCount(c.event.text) / p_.words_per_s + p_.speech_gap_s;
     busy_until_ = t + sec(dur);
     last_spoken_ = c.event;
+    last_spoken_approach_ = c.approach;
     switch (c.event.kind) {  // things the user acts on: corrections wait until done
       case EventKind::kTurnNow:
       case EventKind::kLeg:
@@ -336,8 +337,10 @@ void InstructionEngine::submit(Candidate c, TimeNs t, std::vector<GuidanceEvent>
            (arrival && e.kind != EventKind::kHazard && e.kind != EventKind::kArrived &&
             e.kind != EventKind::kTurnNow);
   };
-  if (due_now && t < busy_until_ && last_spoken_ && yields(*last_spoken_) &&
-      (!pending_ || yields(pending_->event))) {
+  // ... and the turn toward the destination from close by: the user who turned is there.
+  const bool cuts_last =
+      last_spoken_ && (yields(*last_spoken_) || (arrival && last_spoken_approach_));
+  if (due_now && t < busy_until_ && cuts_last && (!pending_ || yields(pending_->event))) {
     if (pending_) onDropped(*pending_);
     pending_.reset();
     c.event.interrupt = true;
@@ -555,11 +558,11 @@ std::vector<GuidanceEvent> InstructionEngine::update(const PlanPose& pose, TimeN
   // to the point itself (homing, the approach turn, the arrival).
   const bool near_goal = decisions_[next_].type == Decision::kDestination &&
                          (pose.p - route_.waypoints.back().p).norm() <= p_.approach_m;
-  if (foreign || lateral > p_.off_route_m ||
+  if (foreign || (lateral > p_.off_route_m && !near_goal) ||
       (off_route_ && lateral > p_.back_on_route_m && !near_goal)) {
     const bool repeat_ok =
         !last_off_route_t_ || nsToSeconds(t - *last_off_route_t_) >= p_.off_route_repeat_s;
-    if ((foreign || lateral > p_.off_route_m) && (!off_route_ || repeat_ok)) {
+    if ((foreign || (lateral > p_.off_route_m && !near_goal)) && (!off_route_ || repeat_ok)) {
       off_route_ = true;
       last_off_route_t_ = t;
       cands.push_back(offRouteMessage(pose, t));
@@ -745,6 +748,7 @@ void InstructionEngine::guideOnRoute(const PlanPose& pose, const RouteProjection
                          kPriorityUrgent, t);
       c.event.bearing_rad = bearing;
       c.event.distance_m = goal_dist;
+      c.approach = true;
       cands->push_back(std::move(c));
       ++approach_turns_;
       return;

@@ -762,19 +762,20 @@ TEST(InstructionEngine, HomingTurnsADriftedUserToTheDestinationBeforeTheEnd) {
 }
 
 TEST(InstructionEngine, ArrivalCutsOffAnOffRouteMessageNearTheDestination) {
-  // Declared off route 2.5 m beside the end of the route, the user walks back toward the
-  // destination; the off-route state ends near it, and "You have arrived" is said at once
-  // (cutting off what is being spoken) rather than after the user has walked past.
+  // Declared off route 3.2 m beside the end of the route (beyond approach_m: within it no
+  // off route is declared), the user walks back toward the destination; the off-route state
+  // ends near it, and "You have arrived" is said at once (cutting off what is being spoken)
+  // rather than after the user has walked past.
   InstructionParams p;
   p.preview = false;
   InstructionEngine engine(straightTo305(), p);
   PlanPose pose;
-  pose.p = {10.0, 2.5};
+  pose.p = {10.0, 3.2};
   pose.yaw = -std::numbers::pi / 2;  // facing the destination, south
   std::vector<std::pair<double, GuidanceEvent>> ev;
   for (int i = 0; i <= 30; ++i) {
     const double t = i * 0.1;
-    if (i > 5) pose.p.y() -= 0.1;  // walking at 1 m/s toward (10, 0)
+    if (i > 0) pose.p.y() -= 0.1;  // walking at 1 m/s toward (10, 0)
     for (const auto& e : engine.update(pose, secondsToNs(t))) ev.push_back({t, e});
   }
   std::string log;
@@ -813,4 +814,72 @@ TEST(InstructionEngine, ALegStartsWithWhereToFaceWhenTheUserDoesNotFaceAlongIt) 
     else
       EXPECT_EQ(leg->text.rfind("Go straight", 0), 0u) << leg->text;
   }
+}
+
+TEST(InstructionEngine, ArrivalCutsOffTheTurnTowardTheDestination) {
+  // Passing Room 305 1 m wide, the user gets "Turn right now." toward the door, turns at once
+  // (0.3 s) and walks in: "You have arrived" is said as soon as they are there, cutting off the
+  // turn message still being spoken (~1.7 s), not after it, when they would have walked past.
+  InstructionParams p;
+  p.preview = false;
+  p.home_m = p.home_min_m = 0;  // no homing before: the turn at the end is tested
+  InstructionEngine engine(straightTo305(), p);
+  PlanPose pose;
+  pose.p = {0, 1.0};
+  double yaw_target = 0;
+  std::vector<std::pair<double, GuidanceEvent>> heard, all;
+  constexpr double kDt = 0.1, kReact = 0.3;
+  for (int i = 0; i <= 300; ++i) {
+    const double t = i * kDt;
+    while (!heard.empty() && heard.front().first <= t) {
+      const GuidanceEvent e = heard.front().second;
+      heard.erase(heard.begin());
+      if (e.kind == EventKind::kTurnNow && e.bearing_rad) yaw_target = pose.yaw + *e.bearing_rad;
+    }
+    if (std::any_of(all.begin(), all.end(),
+                    [](const auto& te) { return te.second.kind == EventKind::kArrived; }))
+      break;
+    pose.yaw = wrapAngle(pose.yaw + std::clamp(wrapAngle(yaw_target - pose.yaw), -0.157, 0.157));
+    pose.p += 1.0 * kDt * std::max(0.2, std::cos(wrapAngle(yaw_target - pose.yaw))) *
+              Eigen::Vector2d(std::cos(pose.yaw), std::sin(pose.yaw));
+    for (const auto& e : engine.update(pose, secondsToNs(t))) {
+      all.push_back({t, e});
+      heard.push_back({t + kReact, e});
+    }
+  }
+  std::string log;
+  for (const auto& [t, e] : all) log += std::to_string(t) + " " + e.text + "\n";
+  const auto turn = std::find_if(
+      all.begin(), all.end(), [](const auto& te) { return te.second.kind == EventKind::kTurnNow; });
+  const auto arr = std::find_if(
+      all.begin(), all.end(), [](const auto& te) { return te.second.kind == EventKind::kArrived; });
+  ASSERT_NE(turn, all.end()) << log;
+  ASSERT_NE(arr, all.end()) << log;
+  EXPECT_LT(arr->first - turn->first, 1.6) << log;  // "Turn right now." lasts 1.7 s
+  EXPECT_TRUE(arr->second.interrupt) << log;
+  EXPECT_LT((pose.p - Eigen::Vector2d(10, 0)).norm(), 1.2) << log;
+}
+
+TEST(InstructionEngine, NoOffRouteWithinApproachOfTheDestination) {
+  // 2.2 m beside the end of the route (more than off_route_m) but within approach_m of the
+  // destination: not "Off route" (a replan from there says nothing new) but the turn to it.
+  InstructionParams p;
+  p.preview = false;
+  InstructionEngine engine(straightTo305(), p);
+  PlanPose pose;
+  pose.p = {9.0, 2.2};
+  pose.yaw = 0;  // east, up to the door's line (the user does not act on the cues here)
+  std::vector<GuidanceEvent> ev;
+  for (int i = 0; i < 10; ++i) {
+    pose.p.x() += 0.1;
+    for (const auto& e : engine.update(pose, secondsToNs(i * 0.1))) ev.push_back(e);
+  }
+  std::string log;
+  for (const auto& e : ev) log += std::string(eventKindName(e.kind)) + ": " + e.text + "\n";
+  EXPECT_TRUE(std::none_of(ev.begin(), ev.end(), [](const GuidanceEvent& e) {
+    return e.kind == EventKind::kOffRoute || e.kind == EventKind::kReplan;
+  })) << log;
+  EXPECT_TRUE(std::any_of(ev.begin(), ev.end(), [](const GuidanceEvent& e) {
+    return e.kind == EventKind::kTurnNow && e.text == "Turn right now.";
+  })) << log;
 }

@@ -185,7 +185,8 @@ class InstructionEngine {
     int decision = -1;
     int landmark = -1;
     TimeNs created = 0;
-    bool yielded = false;  ///< a route message that has waited behind a hazard already
+    bool yielded = false;   ///< a route message that has waited behind a hazard already
+    bool approach = false;  ///< the turn toward the destination from close by
   };
   struct LandmarkState {
     std::optional<TimeNs> last_said;
@@ -242,6 +243,7 @@ class InstructionEngine {
   /// a route message that has yielded once (pushHazard, submit).
   std::optional<Candidate> deferred_;
   std::optional<GuidanceEvent> last_spoken_;
+  bool last_spoken_approach_ = false;  ///< last_spoken_ is the turn toward the destination
   int dropped_ = 0;
 };
 
