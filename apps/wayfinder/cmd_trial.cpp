@@ -23,6 +23,7 @@ namespace {
 
 struct TrialArgs {
   std::string building = "office", from, to, localize = "slam", trace, map, obstacles = "off";
+  std::string wall_scan = "on", lost_pose = "hold";
   int people = 5, n = 20, sign_every = 2, slam_restart_after = 3;
   uint64_t seed = 1;
   double fps = 10, max_time = 0, min_m = 8, max_m = 30, veer = 6, speed = 1.0;
@@ -44,6 +45,12 @@ ws::TrialParams params(const TrialArgs& a) {
   if (a.obstacles != "on" && a.obstacles != "off")
     throw wayfinder::InputError("--obstacles must be on or off");
   p.obstacles.enabled = a.obstacles == "on";
+  if (a.wall_scan != "on" && a.wall_scan != "off")
+    throw wayfinder::InputError("--wall-scan must be on or off");
+  p.wall_scan = a.wall_scan == "on";
+  if (a.lost_pose != "predict" && a.lost_pose != "hold")
+    throw wayfinder::InputError("--lost-pose must be predict or hold");
+  p.predict_lost = a.lost_pose == "predict";
   return p;
 }
 
@@ -199,6 +206,14 @@ void common(CLI::App* c, TrialArgs* a) {
                 "start SLAM over after this many lost frames in a row (0: never; SLAM "
                 "re-initializes a new map segment itself, odometry re-anchored on "
                 "relocalization)")
+      ->capture_default_str();
+  c->add_option("--wall-scan", a->wall_scan,
+                "on: the walls seen in each depth frame correct the plan filter (with "
+                "--localize slam); off: door signs only")
+      ->capture_default_str();
+  c->add_option("--lost-pose", a->lost_pose,
+                "frames SLAM lost move the plan filter by SLAM's constant-velocity prediction "
+                "(predict) or not at all (hold)")
       ->capture_default_str();
   c->add_option("--max-time", a->max_time, "give up after this, s (0: 2.5 x optimal + 30 s)");
   c->add_option("--veer", a->veer, "walker veer, deg (1 sigma)")->capture_default_str();

@@ -22,6 +22,12 @@ std::string GuideLocalizationParams::validate() const {
   if (auto e = kalman.validate(); !e.empty()) return "kalman: " + e;
   if (!(min_fix_sigma_m > 0)) return "min_fix_sigma_m must be > 0";
   if (!(max_door_range_m > 0)) return "max_door_range_m must be > 0";
+  if (!(camera_height_m > 0 && std::abs(camera_pitch_rad) < 1.2))
+    return "need camera_height_m > 0 and |camera_pitch_rad| < 1.2";
+  if (!(scan_max_height_m > scan_min_height_m && scan_max_range_m > 0 && scan_stride_px >= 1 &&
+        scan_max_points >= 1))
+    return "need scan_min_height_m < scan_max_height_m, scan_max_range_m > 0, scan_stride_px "
+           ">= 1 and scan_max_points >= 1";
   return {};
 }
 
@@ -49,6 +55,39 @@ std::optional<Eigen::Vector2d> signInBody(const cv::Mat& depth_m, const cv::Rect
   return bodyFromCamera(camera.unproject(c, v[v.size() / 2]));
 }
 
+std::vector<Eigen::Vector2d> wallPointsFromDepth(const cv::Mat& depth_m, const PinholeCamera& cam,
+                                                 double camera_height_m, double pitch,
+                                                 double min_height_m, double max_height_m,
+                                                 double max_range_m, int stride, int max_points) {
+  if (depth_m.empty()) return {};
+  if (depth_m.type() != CV_32F) throw InputError("wall points: depth must be CV_32F metres");
+  // Camera axes on the world: forward f = cos(p) h + sin(p) up, down d = sin(p) h - cos(p) up
+  // (h the horizontal heading), right = -left.
+  const double cp = std::cos(pitch), sp = std::sin(pitch);
+  std::vector<Eigen::Vector2d> all;
+  for (int v = stride / 2; v < depth_m.rows; v += stride) {
+    const float* row = depth_m.ptr<float>(v);
+    for (int u = stride / 2; u < depth_m.cols; u += stride) {
+      const float z = row[u];
+      if (!(z > 0) || !std::isfinite(z)) continue;
+      const Eigen::Vector3d pc = cam.unproject(Eigen::Vector2d(u, v), z);
+      const double fwd = pc.y() * sp + pc.z() * cp;
+      const double up = -pc.y() * cp + pc.z() * sp;
+      const double h = camera_height_m + up;
+      if (h < min_height_m || h > max_height_m) continue;
+      const Eigen::Vector2d b(fwd, -pc.x());
+      if (b.norm() > max_range_m) continue;
+      all.push_back(b);
+    }
+  }
+  if (static_cast<int>(all.size()) <= max_points) return all;
+  std::vector<Eigen::Vector2d> out;
+  out.reserve(max_points);
+  for (int i = 0; i < max_points; ++i)
+    out.push_back(all[static_cast<size_t>(i) * all.size() / max_points]);
+  return out;
+}
+
 GuideLocalization::GuideLocalization(const map::FloorPlan& plan, const PlanPose& start,
                                      const GuideLocalizationParams& params)
     : plan_(plan),
@@ -68,8 +107,9 @@ PlanPose GuideLocalization::update(TimeNs t_ns, const PlanPose& slam_body, bool 
   if (!first_slam_) first_slam_ = slam_body;
   if (last_slam_) dist_ += (slam_body.p - last_slam_->p).norm();
   last_slam_ = slam_body;
-  // A lost SLAM frame repeats the last pose: no increment, so the filter just waits.
-  filter_.update(t_ns, slam_body);
+  // A frame SLAM did not track carries its motion-model guess (or the last pose): the
+  // increment gets the filter's larger noise for predictions.
+  filter_.update(t_ns, slam_body, {}, /*predicted_only=*/!tracked);
   if (p_.initialize_at_start && !filter_.localized()) {
     PlanPose s = start_;
     // The start pose is where the first SLAM pose was; carry it to the current one.
@@ -78,7 +118,6 @@ PlanPose GuideLocalization::update(TimeNs t_ns, const PlanPose& slam_body, bool 
     s.yaw = wrap(slam_body.yaw + dth);
     filter_.initialize(s);
   }
-  (void)tracked;
   if (filter_.localized()) {
     if (!localized_after_s_) localized_after_s_ = nsToSeconds(t_ns - t0_);
     const PlanPose e = filter_.estimate();
@@ -117,6 +156,15 @@ bool GuideLocalization::observeDoor(const std::string& number,
 
 void GuideLocalization::observeWallDirection(double angle_body_rad) {
   if (filter_.localized()) filter_.observeWallDirection(angle_body_rad);
+}
+
+int GuideLocalization::observeDepth(const cv::Mat& depth_m, const PinholeCamera& camera) {
+  if (!p_.scan || !filter_.localized()) return 0;
+  const auto pts = wallPointsFromDepth(depth_m, camera, p_.camera_height_m, p_.camera_pitch_rad,
+                                       p_.scan_min_height_m, p_.scan_max_height_m,
+                                       p_.scan_max_range_m, p_.scan_stride_px, p_.scan_max_points);
+  filter_.observeScan(pts);
+  return static_cast<int>(pts.size());
 }
 
 }  // namespace wayfinder::nav

@@ -41,6 +41,13 @@ std::string PlanLocalizerParams::validate() const {
   if (!(init_sigma_m >= 0 && init_yaw_sigma_deg >= 0 && bootstrap_tolerance_m > 0))
     return "initial spreads must be >= 0 and bootstrap_tolerance_m > 0";
   if (lost_after < 1) return "lost_after must be >= 1";
+  if (!(scan_sigma_m > 0 && scan_max_dist_m > 0 && scan_effective_points > 0 &&
+        scan_cell_m >= 0.01 && scan_cell_m <= 0.5))
+    return "need scan_sigma_m, scan_max_dist_m, scan_effective_points > 0 and scan_cell_m in "
+           "[0.01, 0.5]";
+  if (!(scan_outlier_prob > 0 && scan_outlier_prob < 1))
+    return "scan_outlier_prob must be in (0, 1)";
+  if (!(lost_noise_scale >= 1)) return "lost_noise_scale must be >= 1";
   return {};
 }
 
@@ -97,7 +104,8 @@ void PlanLocalizer::resetOdometry() {
   if (!localized_) sightings_.clear();
 }
 
-void PlanLocalizer::update(TimeNs, const PlanPose& T_slam_body, std::optional<double> imu_dyaw) {
+void PlanLocalizer::update(TimeNs, const PlanPose& T_slam_body, std::optional<double> imu_dyaw,
+                           bool predicted_only) {
   const std::optional<PlanPose> prev = last_slam_;
   last_slam_ = T_slam_body;
   if (!prev || !localized_) return;
@@ -105,14 +113,16 @@ void PlanLocalizer::update(TimeNs, const PlanPose& T_slam_body, std::optional<do
   const Eigen::Vector2d d_body = rot(-prev->yaw, T_slam_body.p - prev->p);
   double dyaw = wrapAngle(T_slam_body.yaw - prev->yaw);
   const double dist = d_body.norm();
-  double yaw_sigma = p_.rot_noise_frac * std::abs(dyaw) + p_.rot_noise_per_m_deg * kDeg * dist;
+  const double scale = predicted_only ? p_.lost_noise_scale : 1.0;
+  double yaw_sigma =
+      scale * (p_.rot_noise_frac * std::abs(dyaw) + p_.rot_noise_per_m_deg * kDeg * dist);
   if (imu_dyaw) {  // inverse-variance fusion of the two yaw increments
     const double vi = std::pow(p_.imu_yaw_sigma_deg * kDeg, 2);
     const double vo = std::max(yaw_sigma * yaw_sigma, 1e-12);
     dyaw = (dyaw * vi + *imu_dyaw * vo) / (vi + vo);
     yaw_sigma = std::sqrt(vi * vo / (vi + vo));
   }
-  const double trans_sigma = p_.trans_noise_frac * dist + p_.trans_noise_min_m;
+  const double trans_sigma = scale * (p_.trans_noise_frac * dist + p_.trans_noise_min_m);
   for (auto& pt : particles_) {
     const Eigen::Vector2d d = d_body + Eigen::Vector2d(gauss(trans_sigma), gauss(trans_sigma));
     const Eigen::Vector2d np = pt.p + rot(pt.yaw, d);
@@ -244,6 +254,96 @@ void PlanLocalizer::observeCorner(const Eigen::Vector2d& p_body) {
     for (const auto& c : corners) e2 = std::min(e2, (pred - c.position).squaredNorm());
     pt.w *= (1.0 - p_.outlier_prob) * std::exp(-0.5 * e2 / s2) + p_.outlier_prob;
   }
+  normalizeAndResample();
+}
+
+void PlanLocalizer::buildScanField() const {
+  // Exact distances (clamped) from every cell centre to the nearest wall segment or obstacle
+  // edge: each segment updates the cells within scan_max_dist_m of it. Cells inside an
+  // obstacle footprint are 0 (a table top seen from above is the obstacle too).
+  const double c = p_.scan_cell_m, r = p_.scan_max_dist_m;
+  std::vector<std::pair<Eigen::Vector2d, Eigen::Vector2d>> segs;
+  for (const auto& seg : plan_.wallSegments(floor_)) segs.emplace_back(seg.a, seg.b);
+  const auto& obstacles = plan_.floors()[floor_].obstacles;
+  for (const auto& o : obstacles)
+    for (size_t k = 0; k < o.footprint.size(); ++k)
+      segs.emplace_back(o.footprint[k], o.footprint[(k + 1) % o.footprint.size()]);
+  Eigen::Vector2d lo(1e18, 1e18), hi(-1e18, -1e18);
+  for (const auto& [a, b] : segs) {
+    lo = lo.cwiseMin(a).cwiseMin(b);
+    hi = hi.cwiseMax(a).cwiseMax(b);
+  }
+  if (segs.empty()) {
+    lo = hi = Eigen::Vector2d::Zero();
+  }
+  field_origin_ = lo - Eigen::Vector2d(r + c, r + c);
+  field_w_ = static_cast<int>(std::ceil((hi.x() - lo.x() + 2 * (r + c)) / c)) + 1;
+  field_h_ = static_cast<int>(std::ceil((hi.y() - lo.y() + 2 * (r + c)) / c)) + 1;
+  field_.assign(static_cast<size_t>(field_w_) * field_h_, static_cast<float>(r));
+  auto cellRange = [&](double a, double b, int n, double o) {
+    const int i0 = std::max(0, static_cast<int>(std::floor((std::min(a, b) - r - o) / c)));
+    const int i1 = std::min(n - 1, static_cast<int>(std::ceil((std::max(a, b) + r - o) / c)));
+    return std::pair<int, int>(i0, i1);
+  };
+  for (const auto& [a, b] : segs) {
+    const auto [x0, x1] = cellRange(a.x(), b.x(), field_w_, field_origin_.x());
+    const auto [y0, y1] = cellRange(a.y(), b.y(), field_h_, field_origin_.y());
+    for (int y = y0; y <= y1; ++y)
+      for (int x = x0; x <= x1; ++x) {
+        const Eigen::Vector2d q = field_origin_ + Eigen::Vector2d((x + 0.5) * c, (y + 0.5) * c);
+        float& f = field_[static_cast<size_t>(y) * field_w_ + x];
+        f = std::min(f, static_cast<float>(map::pointSegmentDistance(q, a, b)));
+      }
+  }
+  for (const auto& o : obstacles) {
+    if (o.footprint.size() < 3) continue;
+    Eigen::Vector2d olo(1e18, 1e18), ohi(-1e18, -1e18);
+    for (const auto& v : o.footprint) {
+      olo = olo.cwiseMin(v);
+      ohi = ohi.cwiseMax(v);
+    }
+    const int x0 = std::max(0, static_cast<int>((olo.x() - field_origin_.x()) / c));
+    const int x1 = std::min(field_w_ - 1, static_cast<int>((ohi.x() - field_origin_.x()) / c));
+    const int y0 = std::max(0, static_cast<int>((olo.y() - field_origin_.y()) / c));
+    const int y1 = std::min(field_h_ - 1, static_cast<int>((ohi.y() - field_origin_.y()) / c));
+    for (int y = y0; y <= y1; ++y)
+      for (int x = x0; x <= x1; ++x) {
+        const Eigen::Vector2d q = field_origin_ + Eigen::Vector2d((x + 0.5) * c, (y + 0.5) * c);
+        if (map::pointInPolygon(q, o.footprint)) field_[static_cast<size_t>(y) * field_w_ + x] = 0;
+      }
+  }
+}
+
+double PlanLocalizer::scanFieldDistance(const Eigen::Vector2d& p) const {
+  if (field_.empty()) buildScanField();
+  const int x = static_cast<int>(std::floor((p.x() - field_origin_.x()) / p_.scan_cell_m));
+  const int y = static_cast<int>(std::floor((p.y() - field_origin_.y()) / p_.scan_cell_m));
+  if (x < 0 || y < 0 || x >= field_w_ || y >= field_h_) return p_.scan_max_dist_m;
+  return field_[static_cast<size_t>(y) * field_w_ + x];
+}
+
+void PlanLocalizer::observeScan(const std::vector<Eigen::Vector2d>& pts) {
+  if (!localized_ || pts.empty()) return;
+  if (field_.empty()) buildScanField();
+  // Log-likelihood of each particle: a robust mixture per point, the sum tempered to
+  // scan_effective_points (neighbouring points of one wall are not independent readings).
+  const double s2 = p_.scan_sigma_m * p_.scan_sigma_m, eps = p_.scan_outlier_prob;
+  const double temper = p_.scan_effective_points / static_cast<double>(pts.size());
+  std::vector<double> ll(particles_.size());
+  double best = -1e300;
+  for (size_t i = 0; i < particles_.size(); ++i) {
+    const Particle& pt = particles_[i];
+    const double c = std::cos(pt.yaw), s = std::sin(pt.yaw);
+    double sum = 0;
+    for (const auto& q : pts) {
+      const Eigen::Vector2d w(pt.p.x() + c * q.x() - s * q.y(), pt.p.y() + s * q.x() + c * q.y());
+      const double d = scanFieldDistance(w);
+      sum += std::log((1.0 - eps) * std::exp(-0.5 * d * d / s2) + eps);
+    }
+    ll[i] = temper * sum;
+    best = std::max(best, ll[i]);
+  }
+  for (size_t i = 0; i < particles_.size(); ++i) particles_[i].w *= std::exp(ll[i] - best);
   normalizeAndResample();
 }
 

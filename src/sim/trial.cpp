@@ -135,6 +135,9 @@ TrialResult runTrial(const map::FloorPlan& plan, const TrialParams& params,
   std::unique_ptr<vision::DoorSignReader> reader;
   nav::GuideLocalizationParams gp = params.localization;
   gp.initialize_at_start = params.init_at_start;
+  gp.scan = params.wall_scan;
+  gp.camera_height_m = params.eye_height_m;
+  gp.camera_pitch_rad = params.pitch_rad;
   nav::GuideLocalization loc(plan, start, gp);
   if (use_slam) {
     slam = std::make_unique<slam::SlamSystem>(slp, cam);
@@ -202,13 +205,14 @@ TrialResult runTrial(const map::FloorPlan& plan, const TrialParams& params,
         loc.resetOdometry();
         last_slam.reset();
       }
-      if (r.tracked || r.reinit || !last_slam)
+      if (r.tracked || r.reinit || !last_slam || params.predict_lost)
         last_slam = nav::planarFromSlam(r.T_cam_world.inverse());
       res.lost_frames += !r.tracked;
       if (debug && !r.tracked)
         std::fprintf(stderr, "lost frame %d t %.2f: %d features %d matches %d inliers, yaw %.3f\n",
                      k, t, r.features, r.matches, r.inliers, truth.yaw);
-      loc.update(t_ns, *last_slam, r.tracked);
+      loc.update(t_ns, *last_slam, r.tracked || r.reinit);
+      res.scan_points += loc.observeDepth(in.depth_m, cam);
       if (k % params.sign_every == 0) {
         for (const auto& rd : reader->read(in.rgb)) {
           if (rd.text.empty()) continue;
@@ -344,6 +348,7 @@ nlohmann::json toJson(const TrialResult& r) {
                    {"slam_restarts", r.slam_restarts},
                    {"slam_reinits", r.slam_reinits},
                    {"slam_relocalizations", r.slam_relocalizations},
+                   {"scan_points", r.scan_points},
                    {"loc_rmse_m", r3(r.locRmse())},
                    {"loc_max_m", r3(r.loc_max_m)},
                    {"localized_after_s", nullptr},

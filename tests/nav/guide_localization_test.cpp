@@ -164,3 +164,32 @@ TEST(SignInBody, MedianValidDepthAtTheBoxCentre) {
   // No valid depth in the box (and a box partly outside the image): no position.
   EXPECT_FALSE(signInBody(depth, cv::Rect(600, 400, 80, 120), cam).has_value());
 }
+
+TEST(WallPointsFromDepth, KeepsWallsDropsFloorAndCeiling) {
+  PinholeCamera cam;
+  cam.distortion = {};
+  // A camera 1.6 m above a flat floor, level (pitch 0), facing a wall 3 m ahead: the lower
+  // image rows see the floor (dropped), the rows near the horizon see the wall (kept).
+  const double h = 1.6;
+  cv::Mat depth(480, 640, CV_32F, cv::Scalar(0));
+  for (int v = 0; v < depth.rows; ++v) {
+    const double ray_down = (v - cam.cy) / cam.fy;  // y / z of the ray
+    for (int u = 0; u < depth.cols; ++u) {
+      double z = 3.0;                                                  // the wall
+      if (ray_down > 0 && h / ray_down < 3.0) z = h / ray_down;        // the floor, nearer
+      if (ray_down < 0 && -1.4 / ray_down < 3.0) z = -1.4 / ray_down;  // a 3 m ceiling
+      depth.at<float>(v, u) = static_cast<float>(z);
+    }
+  }
+  const auto pts = wallPointsFromDepth(depth, cam, h, 0.0, 0.3, 2.0, 4.5, 16, 1000);
+  ASSERT_GT(pts.size(), 100u);
+  for (const auto& p : pts) EXPECT_NEAR(p.x(), 3.0, 1e-6);
+  // Heights kept: 0.3-2.0 m above the floor, i.e. rays from 1.3 m down to 0.4 m up at 3 m.
+  const auto few = wallPointsFromDepth(depth, cam, h, 0.0, 0.3, 2.0, 4.5, 16, 20);
+  EXPECT_EQ(few.size(), 20u);
+  // Pitched down 0.2 rad with the same image: points are turned, not just copied.
+  const auto pitched = wallPointsFromDepth(depth, cam, h, -0.2, 0.3, 2.0, 4.5, 16, 1000);
+  EXPECT_NE(pitched.size(), pts.size());
+  EXPECT_THROW(wallPointsFromDepth(cv::Mat(4, 4, CV_16U), cam, h, 0, 0.3, 2, 4.5, 1, 10),
+               InputError);
+}

@@ -179,3 +179,84 @@ TEST(PlanLocalizer, CornerCorrectsPosition) {
   for (int i = 0; i < 3; ++i) pf.observeCorner({1.0, -1.0});
   EXPECT_LT((pf.estimate().p - Eigen::Vector2d(25, 5)).norm(), 0.35) << pf.estimate().p.transpose();
 }
+
+namespace {
+
+// What a depth camera's horizontal slice sees from `pose`: the nearest wall or obstacle
+// outline along rays over a 60 deg field of view, as body-frame points (range <= 4.5 m).
+std::vector<Eigen::Vector2d> castScan(const map::FloorPlan& plan, int floor, const PlanPose& pose) {
+  std::vector<std::pair<Eigen::Vector2d, Eigen::Vector2d>> segs;
+  for (const auto& s : plan.wallSegments(floor)) segs.emplace_back(s.a, s.b);
+  for (const auto& o : plan.floors()[floor].obstacles)
+    for (size_t k = 0; k < o.footprint.size(); ++k)
+      segs.emplace_back(o.footprint[k], o.footprint[(k + 1) % o.footprint.size()]);
+  std::vector<Eigen::Vector2d> out;
+  for (int i = 0; i < 40; ++i) {
+    const double a = (-30.0 + 60.0 * i / 39.0) * kDeg;
+    const Eigen::Vector2d d(std::cos(pose.yaw + a), std::sin(pose.yaw + a));
+    double best = 4.5;
+    for (const auto& [p, q] : segs) {
+      const Eigen::Vector2d e = q - p;
+      const double den = d.x() * e.y() - d.y() * e.x();
+      if (std::abs(den) < 1e-12) continue;
+      const Eigen::Vector2d w = p - pose.p;
+      const double t = (w.x() * e.y() - w.y() * e.x()) / den;
+      const double u = (w.x() * d.y() - w.y() * d.x()) / den;
+      if (t > 0.05 && u >= 0 && u <= 1) best = std::min(best, t);
+    }
+    if (best < 4.5) out.push_back(rot(-pose.yaw, best * d));
+  }
+  return out;
+}
+
+}  // namespace
+
+TEST(PlanLocalizer, ScanDistanceFieldMeasuresToTheNearestWall) {
+  PlanLocalizer pf(office(), 0);
+  // South corridor of floor 3: y from 4 to 6 at x = 15 (walls at y = 4 and y = 6).
+  for (const auto& s : office().wallSegments(0)) {
+    const Eigen::Vector2d m = 0.5 * (s.a + s.b);
+    EXPECT_LT(pf.scanFieldDistance(m), 0.05);  // on a wall
+  }
+  const Eigen::Vector2d q(15.0, 5.0);
+  EXPECT_NEAR(pf.scanFieldDistance(q), std::min(1.0, office().distanceToWall(0, q)), 0.05);
+  EXPECT_DOUBLE_EQ(pf.scanFieldDistance({-100.0, -100.0}), 1.0);  // outside: clamped
+}
+
+TEST(PlanLocalizer, WallScanCorrectsHeadingAndTheOffsetAcrossTheCorridor) {
+  PlanLocalizerParams params;
+  params.init_sigma_m = 0.4;
+  params.init_yaw_sigma_deg = 8.0;
+  PlanLocalizer pf(office(), 0, params);
+  PlanPose truth;
+  truth.p = {12.0, 5.0};
+  truth.yaw = 0.0;  // east along the south corridor, toward its east end
+  PlanPose start = truth;
+  start.p += Eigen::Vector2d(0.0, 0.35);
+  start.yaw = 7 * kDeg;
+  pf.initialize(start);
+  PlanPose odo;  // odometry: the true motion, 0.1 m per step
+  pf.update(0, odo);
+  for (int k = 1; k <= 30; ++k) {
+    truth.p.x() += 0.1;
+    odo.p.x() += 0.1;
+    pf.update(secondsToNs(0.1 * k), odo);
+    pf.observeScan(castScan(office(), 0, truth));
+  }
+  const PlanPose e = pf.estimate();
+  EXPECT_LT(std::abs(e.p.y() - truth.p.y()), 0.12) << e.p.transpose();
+  EXPECT_LT(std::abs(wrapAngle(e.yaw - truth.yaw)), 2.5 * kDeg) << e.yaw / kDeg;
+  // Without the scan the error stays: the filter only spreads.
+  PlanLocalizer blind(office(), 0, params);
+  blind.initialize(start);
+  EXPECT_GT(std::abs(blind.estimate().p.y() - 5.0), 0.25);
+}
+
+TEST(PlanLocalizer, ScanParamsAreChecked) {
+  PlanLocalizerParams bad;
+  bad.scan_sigma_m = 0;
+  EXPECT_THROW(PlanLocalizer(office(), 0, bad), InputError);
+  bad = {};
+  bad.lost_noise_scale = 0.5;
+  EXPECT_THROW(PlanLocalizer(office(), 0, bad), InputError);
+}

@@ -29,6 +29,19 @@ struct GuideLocalizationParams {
   bool initialize_at_start = false;  ///< trust the start pose (skip the door bootstrap)
   double min_fix_sigma_m = 0.15;     ///< floor on the fix sigma given to the Kalman filter, m
   double max_door_range_m = 4.0;     ///< ignore signs read farther than this (depth known), m
+  /// Walls from depth (observeDepth): pixels on a grid of scan_stride_px whose point lies
+  /// between scan_min_height_m and scan_max_height_m above the floor and within
+  /// scan_max_range_m are projected to the floor (the camera at camera_height_m, pitched by
+  /// camera_pitch_rad, negative down: known from the mount and gravity) and scored against
+  /// the plan's walls (PlanLocalizer::observeScan). Off unless scan is set.
+  bool scan = false;
+  double camera_height_m = 1.6;
+  double camera_pitch_rad = -0.08;
+  double scan_min_height_m = 0.3;
+  double scan_max_height_m = 2.0;
+  double scan_max_range_m = 4.5;
+  int scan_stride_px = 16;
+  int scan_max_points = 80;
   /// Empty when valid; otherwise what is wrong.
   std::string validate() const;
 };
@@ -44,6 +57,17 @@ Eigen::Vector2d bodyFromCamera(const Eigen::Vector3d& p_cam);
 /// non-finite = no depth). Empty when the box holds no valid depth.
 std::optional<Eigen::Vector2d> signInBody(const cv::Mat& depth_m, const cv::Rect& box,
                                           const PinholeCamera& camera);
+
+/// Points on vertical surfaces in a depth image, projected to the floor in the body frame
+/// (x forward, y left, m): the grid of pixels every stride_px whose point lies between
+/// min_height_m and max_height_m above the floor and within max_range_m, for a camera
+/// camera_height_m above the floor pitched by pitch_rad (negative: down); at most max_points,
+/// spread evenly over the ones found. depth_m: CV_32F metres (0 / non-finite = none).
+std::vector<Eigen::Vector2d> wallPointsFromDepth(const cv::Mat& depth_m,
+                                                 const PinholeCamera& camera,
+                                                 double camera_height_m, double pitch_rad,
+                                                 double min_height_m, double max_height_m,
+                                                 double max_range_m, int stride_px, int max_points);
 
 /// Runs the loop. Not thread-safe; feed in time order. The plan must outlive it.
 class GuideLocalization {
@@ -64,6 +88,9 @@ class GuideLocalization {
   bool observeDoor(const std::string& number, std::optional<Eigen::Vector2d> p_body = {});
   /// A wall direction in the body frame (rad, modulo pi); used once localized.
   void observeWallDirection(double angle_body_rad);
+  /// A depth frame (CV_32F metres) of the camera: with params.scan, its wall points
+  /// (wallPointsFromDepth) correct the filter once localized. Returns the points used.
+  int observeDepth(const cv::Mat& depth_m, const PinholeCamera& camera);
 
   /// The current pose: Kalman-smoothed filter estimate once localized, else dead reckoning.
   const PlanPose& pose() const { return pose_; }

@@ -41,7 +41,17 @@ struct PlanLocalizerParams {
   double init_yaw_sigma_deg = 5.0;     ///< spread at initialization, deg
   double bootstrap_tolerance_m = 1.0;  ///< door pair distances must agree this well, m
   int lost_after = 2;                  ///< inconsistent door readings in a row before re-seeding
-  uint32_t seed = 1;                   ///< random seed (deterministic runs)
+  /// Walls seen in depth (observeScan): points on vertical surfaces projected to the floor
+  /// are scored against the plan's walls and obstacle outlines (a likelihood field: the
+  /// distance from each point to the nearest one).
+  double scan_sigma_m = 0.15;          ///< sigma of a point's distance to the plan's walls, m
+  double scan_outlier_prob = 0.3;      ///< share of points on people, clutter, glass
+  double scan_max_dist_m = 1.0;        ///< distances are clamped here (beyond: outlier), m
+  double scan_effective_points = 4.0;  ///< a scan counts as this many independent points
+  double scan_cell_m = 0.05;           ///< cell of the distance field, m
+  /// Prediction noise is multiplied by this on frames the odometry only predicted (SLAM lost).
+  double lost_noise_scale = 3.0;
+  uint32_t seed = 1;  ///< random seed (deterministic runs)
   /// Empty when valid; otherwise what is wrong.
   std::string validate() const;
 };
@@ -69,7 +79,10 @@ class PlanLocalizer {
   /// Feeds the SLAM (or odometry) pose of the body in the SLAM frame; the filter predicts
   /// with the increment since the last call. imu_dyaw_rad: IMU yaw change since the last
   /// call, fused with the odometry's.
-  void update(TimeNs t_ns, const PlanPose& T_slam_body, std::optional<double> imu_dyaw_rad = {});
+  /// predicted_only: the pose is SLAM's motion-model guess (it lost tracking), so the increment
+  /// gets lost_noise_scale times the noise.
+  void update(TimeNs t_ns, const PlanPose& T_slam_body, std::optional<double> imu_dyaw_rad = {},
+              bool predicted_only = false);
   /// The odometry restarts in a new frame (SLAM re-initialized after a loss): the next
   /// update() gives no increment. Door sightings of the preliminary stage are dropped.
   void resetOdometry();
@@ -80,6 +93,13 @@ class PlanLocalizer {
   void observeWallDirection(double angle_body_rad);
   /// A wall corner seen in depth, body frame (m).
   void observeCorner(const Eigen::Vector2d& p_body);
+  /// Points on vertical surfaces seen in depth, projected to the floor, body frame (m): each
+  /// particle is weighted by how near they fall to the plan's walls and obstacle outlines
+  /// (corrects heading and the position across corridors). Used once localized.
+  void observeScan(const std::vector<Eigen::Vector2d>& points_body);
+  /// Distance from p to the nearest wall or obstacle outline of the floor as the scan sees
+  /// it (the distance field, clamped at scan_max_dist_m), m.
+  double scanFieldDistance(const Eigen::Vector2d& p) const;
 
   /// True once the filter runs on the plan (initialized or bootstrapped from doors).
   bool localized() const { return localized_; }
@@ -109,6 +129,7 @@ class PlanLocalizer {
   void seed(const PlanPose& pose, double sigma_m, double sigma_yaw);
   void normalizeAndResample();
   double gauss(double sigma);
+  void buildScanField() const;
 
   const map::FloorPlan& plan_;
   int floor_;
@@ -121,6 +142,10 @@ class PlanLocalizer {
   Rigid2 T_plan_slam_;
   std::vector<DoorSighting> sightings_;  ///< preliminary stage
   int inconsistent_in_row_ = 0, inconsistent_total_ = 0, reseeds_ = 0;
+  // Distance field of walls and obstacle outlines (built on the first scan).
+  mutable std::vector<float> field_;
+  mutable Eigen::Vector2d field_origin_ = Eigen::Vector2d::Zero();
+  mutable int field_w_ = 0, field_h_ = 0;
 };
 
 }  // namespace wayfinder::nav

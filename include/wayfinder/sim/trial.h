@@ -49,6 +49,12 @@ struct TrialParams {
   nav::InstructionParams instructions;
   nav::GuideLocalizationParams localization;  ///< initialize_at_start set by the trial
   bool init_at_start = true;  ///< the start is known (the user starts at a named place)
+  /// The walls seen in each depth frame correct the plan filter (GuideLocalizationParams::scan,
+  /// the camera height and pitch from eye_height_m and pitch_rad).
+  bool wall_scan = true;
+  /// On frames SLAM lost, the filter moves with SLAM's constant-velocity prediction (false:
+  /// the last tracked pose is repeated, the walker stands still for the filter).
+  bool predict_lost = false;
   /// Obstacle perception and cues (a chest depth camera; sim/trial_obstacles.h); off by
   /// default. Collisions are scored either way.
   TrialObstacleParams obstacles;
@@ -89,6 +95,7 @@ struct TrialResult {
   int slam_restarts = 0;         ///< new SLAM systems started after losses (slam_restart_after)
   int slam_reinits = 0;          ///< new map segments SLAM started itself after losses
   int slam_relocalizations = 0;  ///< losses SLAM ended by finding its map again
+  long scan_points = 0;          ///< wall points from depth given to the plan filter
   double loc_sq_sum = 0;         ///< sum of squared position errors of the engine's pose, m^2
   int loc_n = 0;                 ///< frames in loc_sq_sum
   double loc_max_m = 0;
