@@ -23,7 +23,7 @@ namespace {
 
 struct TrialArgs {
   std::string building = "office", from, to, localize = "slam", trace, map, obstacles = "off";
-  std::string wall_scan = "on", lost_pose = "hold";
+  std::string wall_scan = "on", lost_pose = "hold", gyro = "on";
   int people = 5, n = 20, sign_every = 2, slam_restart_after = 3;
   uint64_t seed = 1;
   double fps = 10, max_time = 0, min_m = 8, max_m = 30, veer = 6, speed = 1.0;
@@ -51,6 +51,8 @@ ws::TrialParams params(const TrialArgs& a) {
   if (a.lost_pose != "predict" && a.lost_pose != "hold")
     throw wayfinder::InputError("--lost-pose must be predict or hold");
   p.predict_lost = a.lost_pose == "predict";
+  if (a.gyro != "on" && a.gyro != "off") throw wayfinder::InputError("--gyro must be on or off");
+  p.gyro = a.gyro == "on";
   return p;
 }
 
@@ -214,6 +216,10 @@ void common(CLI::App* c, TrialArgs* a) {
   c->add_option("--lost-pose", a->lost_pose,
                 "frames SLAM lost move the plan filter by SLAM's constant-velocity prediction "
                 "(predict) or not at all (hold)")
+      ->capture_default_str();
+  c->add_option("--gyro", a->gyro,
+                "on: a gyroscope's yaw increments (bias and noise) go to the plan filter "
+                "(SLAM's turn replaced on lost frames); off: SLAM alone")
       ->capture_default_str();
   c->add_option("--max-time", a->max_time, "give up after this, s (0: 2.5 x optimal + 30 s)");
   c->add_option("--veer", a->veer, "walker veer, deg (1 sigma)")->capture_default_str();

@@ -99,7 +99,8 @@ GuideLocalization::GuideLocalization(const map::FloorPlan& plan, const PlanPose&
   pose_ = start;
 }
 
-PlanPose GuideLocalization::update(TimeNs t_ns, const PlanPose& slam_body, bool tracked) {
+PlanPose GuideLocalization::update(TimeNs t_ns, const PlanPose& slam_body, bool tracked,
+                                   std::optional<double> imu_dyaw) {
   if (!started_) {
     started_ = true;
     t0_ = t_ns;
@@ -109,7 +110,7 @@ PlanPose GuideLocalization::update(TimeNs t_ns, const PlanPose& slam_body, bool 
   last_slam_ = slam_body;
   // A frame SLAM did not track carries its motion-model guess (or the last pose): the
   // increment gets the filter's larger noise for predictions.
-  filter_.update(t_ns, slam_body, {}, /*predicted_only=*/!tracked);
+  filter_.update(t_ns, slam_body, imu_dyaw, /*predicted_only=*/!tracked);
   if (p_.initialize_at_start && !filter_.localized()) {
     PlanPose s = start_;
     // The start pose is where the first SLAM pose was; carry it to the current one.

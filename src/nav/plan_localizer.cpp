@@ -116,7 +116,10 @@ void PlanLocalizer::update(TimeNs, const PlanPose& T_slam_body, std::optional<do
   const double scale = predicted_only ? p_.lost_noise_scale : 1.0;
   double yaw_sigma =
       scale * (p_.rot_noise_frac * std::abs(dyaw) + p_.rot_noise_per_m_deg * kDeg * dist);
-  if (imu_dyaw) {  // inverse-variance fusion of the two yaw increments
+  if (imu_dyaw && predicted_only) {  // SLAM's turn is a guess: the gyro's alone
+    dyaw = *imu_dyaw;
+    yaw_sigma = p_.imu_yaw_sigma_deg * kDeg;
+  } else if (imu_dyaw) {  // inverse-variance fusion of the two yaw increments
     const double vi = std::pow(p_.imu_yaw_sigma_deg * kDeg, 2);
     const double vo = std::max(yaw_sigma * yaw_sigma, 1e-12);
     dyaw = (dyaw * vi + *imu_dyaw * vo) / (vi + vo);

@@ -46,6 +46,7 @@ std::string TrialParams::validate() const {
   if (start_yaw_sd_deg < 0) return "start_yaw_sd_deg must be >= 0";
   if (!(near_collision_m > 0) || !(sign_pass_m > 0)) return "distances must be > 0";
   if (!(eye_height_m > 0.3 && eye_height_m < 2.5)) return "eye_height_m must be in (0.3, 2.5)";
+  if (!(gyro_bias_sigma >= 0 && gyro_noise_density >= 0)) return "gyro noise must be >= 0";
   if (auto e = walker.validate(); !e.empty()) return "walker: " + e;
   if (auto e = instructions.validate(); !e.empty()) return "instructions: " + e;
   if (auto e = localization.validate(); !e.empty()) return "localization: " + e;
@@ -167,6 +168,11 @@ TrialResult runTrial(const map::FloorPlan& plan, const TrialParams& params,
   const auto& people = world->crowd().people();
   std::vector<char> near(people.size(), 0);
   std::optional<nav::PlanPose> last_slam;
+  // The gyroscope: its own random stream (the walker's draws stay as they were).
+  std::mt19937_64 gyro_rng(params.seed * 0xA24BAED4963EE407ULL + 5);
+  std::normal_distribution<double> G(0, 1);
+  const double gyro_bias = params.gyro_bias_sigma * G(gyro_rng);
+  double last_true_yaw = true_start.yaw;
   const double dt = 1.0 / params.fps;
   double t = 0;
   for (int k = 0;; ++k) {
@@ -211,7 +217,14 @@ TrialResult runTrial(const map::FloorPlan& plan, const TrialParams& params,
       if (debug && !r.tracked)
         std::fprintf(stderr, "lost frame %d t %.2f: %d features %d matches %d inliers, yaw %.3f\n",
                      k, t, r.features, r.matches, r.inliers, truth.yaw);
-      loc.update(t_ns, *last_slam, r.tracked || r.reinit);
+      std::optional<double> gyro_dyaw;
+      if (params.gyro) {
+        gyro_dyaw =
+            std::atan2(std::sin(truth.yaw - last_true_yaw), std::cos(truth.yaw - last_true_yaw)) +
+            gyro_bias * dt + params.gyro_noise_density * std::sqrt(dt) * G(gyro_rng);
+      }
+      last_true_yaw = truth.yaw;
+      loc.update(t_ns, *last_slam, r.tracked || r.reinit, gyro_dyaw);
       res.scan_points += loc.observeDepth(in.depth_m, cam);
       if (k % params.sign_every == 0) {
         for (const auto& rd : reader->read(in.rgb)) {

@@ -260,3 +260,21 @@ TEST(PlanLocalizer, ScanParamsAreChecked) {
   bad.lost_noise_scale = 0.5;
   EXPECT_THROW(PlanLocalizer(office(), 0, bad), InputError);
 }
+
+TEST(PlanLocalizer, GyroCarriesTheTurnWhileSlamOnlyPredicts) {
+  // SLAM lost in a turn repeats its last pose (no turn); the gyro's increments turn the
+  // particles instead. Tracked frames keep SLAM's increment (fused with the gyro's).
+  PlanLocalizer pf(office(), 0);
+  PlanPose start;
+  start.p = {15, 5};
+  pf.initialize(start);
+  const PlanPose held;  // the SLAM pose, unchanged while lost
+  pf.update(0, held);
+  for (int k = 1; k <= 10; ++k) pf.update(secondsToNs(0.1 * k), held, 0.1, true);
+  EXPECT_NEAR(pf.estimate().yaw, 1.0, 3 * kDeg);
+  PlanLocalizer blind(office(), 0);
+  blind.initialize(start);
+  blind.update(0, held);
+  for (int k = 1; k <= 10; ++k) blind.update(secondsToNs(0.1 * k), held, std::nullopt, true);
+  EXPECT_NEAR(blind.estimate().yaw, 0.0, 3 * kDeg);
+}

@@ -79,7 +79,9 @@ class GuideLocalization {
 
   /// One SLAM pose (planarFromSlam) at t_ns; tracked = SLAM trusted it. Returns the pose
   /// for the instruction engine (see pose()).
-  PlanPose update(TimeNs t_ns, const PlanPose& slam_body, bool tracked = true);
+  /// imu_dyaw_rad: the gyro's yaw change (about the vertical) since the last call, if any.
+  PlanPose update(TimeNs t_ns, const PlanPose& slam_body, bool tracked = true,
+                  std::optional<double> imu_dyaw_rad = {});
   /// SLAM restarted in a new frame (a new map after a loss): the next update() is the first
   /// pose of the new frame; dead reckoning continues from the current pose().
   void resetOdometry();

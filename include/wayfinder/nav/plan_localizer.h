@@ -80,7 +80,8 @@ class PlanLocalizer {
   /// with the increment since the last call. imu_dyaw_rad: IMU yaw change since the last
   /// call, fused with the odometry's.
   /// predicted_only: the pose is SLAM's motion-model guess (it lost tracking), so the increment
-  /// gets lost_noise_scale times the noise.
+  /// gets lost_noise_scale times the noise, and the IMU yaw increment (when given) replaces
+  /// its turn.
   void update(TimeNs t_ns, const PlanPose& T_slam_body, std::optional<double> imu_dyaw_rad = {},
               bool predicted_only = false);
   /// The odometry restarts in a new frame (SLAM re-initialized after a loss): the next

@@ -55,6 +55,12 @@ struct TrialParams {
   /// On frames SLAM lost, the filter moves with SLAM's constant-velocity prediction (false:
   /// the last tracked pose is repeated, the walker stands still for the filter).
   bool predict_lost = false;
+  /// A gyroscope's yaw increments go to the plan filter with each frame (replacing SLAM's turn
+  /// on frames it lost): the true turn plus a constant bias (gyro_bias_sigma, rad/s, drawn per
+  /// trial) and white noise (gyro_noise_density, rad/s/sqrt(Hz)), the sim/imu.h defaults.
+  bool gyro = true;
+  double gyro_bias_sigma = 5e-3;
+  double gyro_noise_density = 1.7e-3;
   /// Obstacle perception and cues (a chest depth camera; sim/trial_obstacles.h); off by
   /// default. Collisions are scored either way.
   TrialObstacleParams obstacles;
