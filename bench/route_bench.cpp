@@ -10,6 +10,7 @@
 #include <wayfinder/place/route_localizer.h>
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
+#include <algorithm>
 #include <cmath>
 #include <random>
 
@@ -77,13 +78,22 @@ wp::Route makeCameraRoute(int n) {
 }
 
 void run(benchmark::State& state, bool improved, bool wide, bool camera = false,
-         bool parallax = true, bool sampled_votes = true) {
+         bool parallax = true, bool sampled_votes = true, int views = 0) {
   const int n = static_cast<int>(state.range(0));
-  const wp::Route route = camera ? makeCameraRoute(n) : makeRoute(n, wide);
+  wp::Route route = camera ? makeCameraRoute(n) : makeRoute(n, wide);
+  if (views > 0) {
+    // Recorded camera poses (a straight route, a place per metre) for the multi-view fit.
+    for (int i = 0; i < n; ++i) {
+      route.places[i].p_world = Eigen::Vector3d(0.0, 0.0, static_cast<double>(i));
+      route.places[i].q_world_cam = Eigen::Quaterniond::Identity();
+    }
+  }
   wp::RouteLocalizerParams params =
       improved ? wp::RouteLocalizerParams{} : wp::RouteLocalizerParams::plainSeqSlam();
   params.parallax_heading = parallax;
   params.parallax.sampled_votes = sampled_votes;
+  params.parallax_views = std::max(views, 0);
+  params.photometric.enabled = views < 0;
   wp::RouteLocalizer loc(route, params);
   std::vector<cv::Mat> queries;
   if (camera) {
@@ -129,6 +139,15 @@ void BM_ImprovedRotationOnly_640x480_hfov120(benchmark::State& s) {
   run(s, true, true, true, false);
 }
 
+// The parallax scan fitting one pose to the matched place's view and its two neighbours'.
+void BM_ImprovedMultiView_640x480_hfov120(benchmark::State& s) {
+  run(s, true, true, true, true, true, 1);
+}
+// With the photometric refinement of the parallax heading (off by default).
+void BM_ImprovedPhotometric_640x480_hfov120(benchmark::State& s) {
+  run(s, true, true, true, true, true, -1);
+}
+
 // The parallax scan with each candidate view resampled and differentiated (no sampled votes).
 void BM_ImprovedExactParallax_640x480_hfov120(benchmark::State& s) {
   run(s, true, true, true, true, false);
@@ -144,6 +163,8 @@ BENCHMARK(BM_PlainSeqSlam_320x240)->ROUTE_SIZES;
 BENCHMARK(BM_Improved_640x480_hfov120)->ROUTE_SIZES;
 BENCHMARK(BM_ImprovedRotationOnly_640x480_hfov120)->ROUTE_SIZES;
 BENCHMARK(BM_ImprovedExactParallax_640x480_hfov120)->ROUTE_SIZES;
+BENCHMARK(BM_ImprovedMultiView_640x480_hfov120)->ROUTE_SIZES;
+BENCHMARK(BM_ImprovedPhotometric_640x480_hfov120)->ROUTE_SIZES;
 BENCHMARK(BM_DescribeOnly_640x480_hfov120)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_PlainSeqSlam_640x480_hfov120)->ROUTE_SIZES;
 

@@ -56,6 +56,13 @@ struct RouteCliOptions {
   int heading_fit = -1;
   double heading_fit_margin = -1.0;
   int parallax_seeds = -1;
+  int photometric = -1;
+  int full_scan = -1;
+  int fill_minima = -1;
+  int parallax_views = -1;
+  double speed_min = -1.0, speed_max = -1.0;
+  double photometric_yaw = -1.0, photometric_step = -1.0;
+  std::vector<double> photometric_lateral, photometric_forward, photo_grid_lat, photo_grid_fwd;
   double startup_scale = -1.0, speed_min_prob = -1.0;
   std::vector<double> parallax_lateral, parallax_forward;
   bool no_depth = false;
@@ -113,6 +120,18 @@ wp::RouteLocalizerParams methodParams(const std::string& name, const RouteCliOpt
   if (o.parallax_sampled >= 0) p.parallax.sampled_votes = o.parallax_sampled != 0;
   if (!o.parallax_lateral.empty()) p.parallax.lateral_m = o.parallax_lateral;
   if (!o.parallax_forward.empty()) p.parallax.forward_m = o.parallax_forward;
+  if (o.photometric >= 0) p.photometric.enabled = o.photometric != 0;
+  if (o.full_scan >= 0) p.full_heading_scan = o.full_scan != 0;
+  if (o.fill_minima >= 0) p.heading_fill_minima = o.fill_minima;
+  if (o.parallax_views >= 0) p.parallax_views = o.parallax_views;
+  if (o.speed_min >= 0) p.speed_min = o.speed_min;
+  if (o.speed_max >= 0) p.speed_max = o.speed_max;
+  if (o.photometric_yaw >= 0) p.photometric.yaw_half_range_deg = o.photometric_yaw;
+  if (o.photometric_step > 0) p.photometric.yaw_step_deg = o.photometric_step;
+  if (!o.photometric_lateral.empty()) p.photometric.lateral_m = o.photometric_lateral;
+  if (!o.photometric_forward.empty()) p.photometric.forward_m = o.photometric_forward;
+  if (!o.photo_grid_lat.empty()) p.photometric.grid_lateral_m = o.photo_grid_lat;
+  if (!o.photo_grid_fwd.empty()) p.photometric.grid_forward_m = o.photo_grid_fwd;
   check(p.validate());
   return p;
 }
@@ -175,6 +194,7 @@ void runFollow(const RouteCliOptions& o) {
         j["rotation_heading_deg"] = f.rotation_heading_deg;
         j["lateral_m"] = f.lateral_m;
       }
+      if (f.photometric) j["parallax_heading_deg"] = f.parallax_heading_deg;
       // Ground truth, when the query has poses (rendered or TUM folders).
       if (truth[f.query_index] >= 0 && q.frames()[f.query_index].T_world_cam_gt) {
         j["true_place"] = truth[f.query_index];
@@ -211,12 +231,27 @@ void runFollow(const RouteCliOptions& o) {
           const auto p0 = wp::parallaxHeading(lv, route.geom, w, route.hogOf(truth[f.query_index]),
                                               route.invDepthOf(truth[f.query_index]), th, pp);
           if (p0.valid) j["cost_at_truth_fwd0"] = p0.cost;
+          // The yaw each cost prefers with the offsets known (+-10 degrees of the truth).
+          pp.forward_m = {j["true_forward_m"].get<double>()};
+          pp.yaw_half_range_deg = 10.0;
+          const auto py = wp::parallaxHeading(lv, route.geom, w, route.hogOf(truth[f.query_index]),
+                                              route.invDepthOf(truth[f.query_index]), th, pp);
+          if (py.valid) j["hog_yaw_at_true_offsets_deg"] = py.yaw_deg;
+          wp::PhotometricRefineParams rp;
+          rp.yaw_half_range_deg = 10.0;
+          rp.lateral_m.clear();
+          const auto ry = wp::photometricHeading(
+              lv, route.geom, w, route.thumbOf(truth[f.query_index]),
+              route.invDepthOf(truth[f.query_index]), th, j["true_lateral_m"].get<double>(),
+              j["true_forward_m"].get<double>(), rp);
+          if (ry.valid) j["photo_yaw_at_true_offsets_deg"] = ry.yaw_deg;
           j["cost_at_true_place"] = h.heading_cost;
         }
         if (h.heading_valid) {
           j["heading_at_true_place_deg"] = h.heading_deg;
           j["rotation_heading_at_true_place_deg"] = h.rotation_heading_deg;
           if (h.parallax) j["lateral_at_true_place_m"] = h.lateral_m;
+          if (h.photometric) j["parallax_heading_at_true_place_deg"] = h.parallax_heading_deg;
         }
       }
       std::printf("%s\n", j.dump().c_str());
@@ -364,6 +399,8 @@ void addCommand_route(CLI::App& app) {
                   "online speed ratio from the last N confident fixes (0: 1 place per frame)");
     c->add_option("--speed-min-prob", opts->speed_min_prob,
                   "fixes used for the speed estimate: probability at least this");
+    c->add_option("--speed-min", opts->speed_min, "clamp of the online speed, places per frame");
+    c->add_option("--speed-max", opts->speed_max, "clamp of the online speed, places per frame");
     c->add_option("--startup-penalty", opts->startup_scale,
                   "DP step penalty scale while the sequence window fills");
     c->add_option("--parallax-sampled", opts->parallax_sampled,
@@ -377,6 +414,32 @@ void addCommand_route(CLI::App& app) {
         ->delimiter(',');
     c->add_option("--parallax-forward", opts->parallax_forward,
                   "parallax scan: forward offsets tried, m (list)")
+        ->delimiter(',');
+    c->add_option("--photometric", opts->photometric,
+                  "1: refine the parallax heading against the place's grey thumbnail; 0: keep "
+                  "the HOG heading (default)");
+    c->add_option("--full-scan", opts->full_scan,
+                  "1: the heading scan takes every offset; 0: coarse to fine (default)");
+    c->add_option("--fill-minima", opts->fill_minima,
+                  "coarse-to-fine heading scan: neighbours of this many coarse minima (2)");
+    c->add_option("--parallax-views", opts->parallax_views,
+                  "parallax scan: one pose fitted to the heading place's view and N neighbours' "
+                  "each side");
+    c->add_option("--photometric-yaw", opts->photometric_yaw,
+                  "photometric refinement: yaw tried around the HOG heading, +-degrees");
+    c->add_option("--photometric-step", opts->photometric_step,
+                  "photometric refinement: first yaw step, degrees");
+    c->add_option("--photometric-lateral", opts->photometric_lateral,
+                  "photometric refinement: lateral offsets added to the HOG estimate, m (list)")
+        ->delimiter(',');
+    c->add_option("--photometric-forward", opts->photometric_forward,
+                  "photometric refinement: forward offsets added, m (list)")
+        ->delimiter(',');
+    c->add_option("--photometric-grid-lateral", opts->photo_grid_lat,
+                  "photometric refinement: first pass over these lateral offsets, m (list)")
+        ->delimiter(',');
+    c->add_option("--photometric-grid-forward", opts->photo_grid_fwd,
+                  "photometric refinement: ... and these forward offsets, m (list)")
         ->delimiter(',');
     c->add_flag("--start-at-first", opts->start_at_first,
                 "the walker starts at the route's first place (Markov prior)");

@@ -493,15 +493,30 @@ bool projectRow(const RowProjection& k, const float* rx, const float* iz, float 
 ParallaxHeading parallaxHeading(QueryLevels& levels, const RouteGeometry& g, const ViewWarp& w,
                                 const float* place_hog, const float* place_inv_depth,
                                 double yaw0_deg, const ParallaxScanParams& params) {
+  return parallaxHeading(levels, g, w, {ParallaxView{place_hog, place_inv_depth}}, yaw0_deg,
+                         params);
+}
+
+ParallaxHeading parallaxHeading(QueryLevels& levels, const RouteGeometry& g, const ViewWarp& w,
+                                const std::vector<ParallaxView>& views, double yaw0_deg,
+                                const ParallaxScanParams& params) {
   if (const std::string why = params.validate(); !why.empty()) throw InputError(why);
-  WF_ASSERT(g.depth_dim() > 0 && place_inv_depth != nullptr, "parallax scan needs depth");
-  // Inverse depth at the HOG view's pixels (plus its padding columns).
-  const cv::Mat grid(g.depth_height, g.depth_width, CV_32F, const_cast<float*>(place_inv_depth));
-  cv::Mat iz;
-  cv::resize(grid, iz, cv::Size(g.desc_width, g.desc_height), 0, 0, cv::INTER_LINEAR);
-  cv::copyMakeBorder(iz, iz, 0, 0, 1, 1, cv::BORDER_REPLICATE);
+  WF_ASSERT(!views.empty(), "parallax scan needs a view");
+  // Inverse depth at the HOG view's pixels (plus its padding columns), per view.
+  std::vector<cv::Mat> izs;
+  for (const ParallaxView& pv : views) {
+    WF_ASSERT(g.depth_dim() > 0 && pv.inv_depth != nullptr && pv.hog != nullptr,
+              "parallax scan needs depth");
+    const cv::Mat grid(g.depth_height, g.depth_width, CV_32F, const_cast<float*>(pv.inv_depth));
+    cv::Mat z;
+    cv::resize(grid, z, cv::Size(g.desc_width, g.desc_height), 0, 0, cv::INTER_LINEAR);
+    cv::copyMakeBorder(z, z, 0, 0, 1, 1, cv::BORDER_REPLICATE);
+    izs.push_back(z);
+  }
+  const cv::Mat* iz_cur = &izs[0];
+  const float* place_hog = views[0].hog;
   const int ow = w.out_width, oh = w.out_height;
-  WF_ASSERT(ow == iz.cols && oh == iz.rows, "parallax scan: warp is not for HOG views");
+  WF_ASSERT(ow == izs[0].cols && oh == izs[0].rows, "parallax scan: warp is not for HOG views");
   // Rays of the recorded view's pixels (as in makeViewWarp).
   const double s = static_cast<double>(g.desc_width) / g.view_width;
   const double sy = static_cast<double>(g.desc_height) / g.image_height;
@@ -532,7 +547,7 @@ ParallaxHeading parallaxHeading(QueryLevels& levels, const RouteGeometry& g, con
     const float inf = std::numeric_limits<float>::infinity();
     float bounds[4] = {inf, -inf, inf, -inf};
     for (int v = 0; v < oh; ++v) {
-      if (!projectRow(rp, rx.data(), iz.ptr<float>(v), fy * ry[v], ow, mx.ptr<float>(v),
+      if (!projectRow(rp, rx.data(), iz_cur->ptr<float>(v), fy * ry[v], ow, mx.ptr<float>(v),
                       my.ptr<float>(v), bounds)) {
         return false;
       }
@@ -567,8 +582,8 @@ ParallaxHeading parallaxHeading(QueryLevels& levels, const RouteGeometry& g, con
       if (!need[l].empty() && params.sampled_votes) levels.packedVotes(l, g.hog, need[l]);
     }
   }
-  // Cost of one candidate; infinity when the moved view leaves the query.
-  auto cost = [&](double yaw, double lat, double fwd) {
+  // Cost of one candidate for the current view; infinity when the moved view leaves the query.
+  auto view_cost = [&](double yaw, double lat, double fwd) {
     int level = 0;
     cv::Rect rect;
     if (!project(yaw, lat, fwd, &level, &rect)) return std::numeric_limits<float>::infinity();
@@ -624,6 +639,29 @@ ParallaxHeading parallaxHeading(QueryLevels& levels, const RouteGeometry& g, con
     }
     return vision::meanAbsDiff(h.data(), place_hog, d);
   };
+  // Cost of a candidate pose in the first view's frame: the mean over the views of each view's
+  // cost at the pose seen from its camera (c0: the first view's, when known); infinity when
+  // the first view leaves the query.
+  auto cost = [&](double yaw, double lat, double fwd, float c0 = -1.0f) {
+    iz_cur = &izs[0];
+    place_hog = views[0].hog;
+    if (c0 < 0.0f) c0 = view_cost(yaw, lat, fwd);
+    if (views.size() == 1 || !std::isfinite(c0)) return c0;
+    double sum = c0;
+    int n = 1;
+    for (size_t k = 1; k < views.size(); ++k) {
+      const ParallaxView& pv = views[k];
+      const double a = pv.yaw_deg * M_PI / 180.0, ca = std::cos(a), sa = std::sin(a);
+      const double dx = lat - pv.x_m, dz = fwd - pv.z_m;
+      iz_cur = &izs[k];
+      place_hog = pv.hog;
+      const float c = view_cost(yaw + pv.yaw_deg, ca * dx - sa * dz, sa * dx + ca * dz);
+      if (std::isfinite(c)) sum += c, ++n;
+    }
+    iz_cur = &izs[0];
+    place_hog = views[0].hog;
+    return static_cast<float>(sum / n);
+  };
   auto consider = [&](double yaw, double lat, double fwd) {
     const float c = cost(yaw, lat, fwd);
     if (std::isfinite(c) && (!best.valid || c < best.cost)) {
@@ -637,11 +675,47 @@ ParallaxHeading parallaxHeading(QueryLevels& levels, const RouteGeometry& g, con
   };
   const int half = static_cast<int>(std::floor(params.yaw_half_range_deg / params.yaw_step_deg));
   std::vector<float> profile(2 * half + 1, std::numeric_limits<float>::infinity());
-  for (double fwd : params.forward_m) {
-    for (double lat : params.lateral_m) {
-      for (int k = -half; k <= half; ++k) {
-        const float c = consider(yaw0_deg + k * params.yaw_step_deg, lat, fwd);
-        if (std::isfinite(c)) profile[k + half] = std::min(profile[k + half], c);
+  if (views.size() == 1) {
+    for (double fwd : params.forward_m) {
+      for (double lat : params.lateral_m) {
+        for (int k = -half; k <= half; ++k) {
+          const float c = consider(yaw0_deg + k * params.yaw_step_deg, lat, fwd);
+          if (std::isfinite(c)) profile[k + half] = std::min(profile[k + half], c);
+        }
+      }
+    }
+  } else {
+    // Several views: the grid on the first view alone, then the views' mean cost at each
+    // offset's best yaw and its two neighbours (the first view's cost is ambiguous along
+    // yaw-offset valleys; the others tell the offsets apart), about a third of the grid.
+    std::vector<float> c0(2 * half + 1);
+    for (double fwd : params.forward_m) {
+      for (double lat : params.lateral_m) {
+        bool found = false;
+        int kbest = 0;
+        iz_cur = &izs[0];
+        place_hog = views[0].hog;
+        for (int k = -half; k <= half; ++k) {
+          c0[k + half] = view_cost(yaw0_deg + k * params.yaw_step_deg, lat, fwd);
+          if (std::isfinite(c0[k + half]) && (!found || c0[k + half] < c0[kbest + half])) {
+            kbest = k;
+            found = true;
+          }
+        }
+        if (!found) continue;
+        for (int k = std::max(-half, kbest - 1); k <= std::min(half, kbest + 1); ++k) {
+          if (!std::isfinite(c0[k + half])) continue;
+          const double yaw = yaw0_deg + k * params.yaw_step_deg;
+          const float c = cost(yaw, lat, fwd, c0[k + half]);
+          if (std::isfinite(c) && (!best.valid || c < best.cost)) {
+            best.valid = true;
+            best.cost = c;
+            best.yaw_deg = yaw;
+            best.lateral_m = lat;
+            best.forward_m = fwd;
+          }
+          profile[k + half] = std::min(profile[k + half], c);
+        }
       }
     }
   }
@@ -676,6 +750,179 @@ ParallaxHeading parallaxHeading(QueryLevels& levels, const RouteGeometry& g, con
   const double den = static_cast<double>(cm) - 2.0 * best.cost + cp;
   if (std::isfinite(cm) && std::isfinite(cp) && den > 1e-12) {
     best.yaw_deg += std::clamp(0.5 * (cm - cp) / den, -0.5, 0.5) * ystep * 2.0;
+  }
+  return best;
+}
+
+std::string PhotometricRefineParams::validate() const {
+  if (!(yaw_half_range_deg >= 0.0 && yaw_half_range_deg <= 30.0))
+    return "photometric yaw range must be in [0, 30] degrees";
+  if (!(yaw_step_deg > 0.0 && yaw_step_deg <= 10.0))
+    return "photometric yaw step must be in (0, 10] degrees";
+  if (grid_forward_m.empty()) return "photometric grid needs a forward offset";
+  for (const auto* list : {&lateral_m, &forward_m, &grid_lateral_m, &grid_forward_m}) {
+    for (double v : *list) {
+      if (!std::isfinite(v) || std::abs(v) > 2.0) return "photometric offsets must be in [-2, 2] m";
+    }
+  }
+  return "";
+}
+
+namespace {
+
+// Mean absolute difference between `view` (w x h grey values) patch-normalized in patch x
+// patch blocks (as patchNormalize) and the stored patch-normalized thumbnail `ref`.
+float patchNormalizedDiff(const float* view, const float* ref, int w, int h, int patch) {
+  double total = 0.0;
+  for (int y0 = 0; y0 < h; y0 += patch) {
+    const int bh = std::min(patch, h - y0);
+    for (int x0 = 0; x0 < w; x0 += patch) {
+      const int bw = std::min(patch, w - x0);
+      double s = 0.0, ss = 0.0;
+      for (int y = y0; y < y0 + bh; ++y) {
+        const float* r = view + static_cast<size_t>(y) * w + x0;
+        for (int x = 0; x < bw; ++x) s += r[x], ss += static_cast<double>(r[x]) * r[x];
+      }
+      const double n = static_cast<double>(bw) * bh;
+      const double m = s / n, var = std::max(0.0, ss / n - m * m), sd = std::sqrt(var);
+      const bool flat = sd < 1e-6;
+      const float fm = static_cast<float>(m), inv = flat ? 0.0f : static_cast<float>(1.0 / sd);
+      float acc = 0.0f;
+      for (int y = y0; y < y0 + bh; ++y) {
+        const float* r = view + static_cast<size_t>(y) * w + x0;
+        const float* t = ref + static_cast<size_t>(y) * w + x0;
+        for (int x = 0; x < bw; ++x) acc += std::abs((r[x] - fm) * inv - t[x]);
+      }
+      total += acc;
+    }
+  }
+  return static_cast<float>(total / (static_cast<double>(w) * h));
+}
+
+}  // namespace
+
+PhotometricHeading photometricHeading(QueryLevels& levels, const RouteGeometry& g,
+                                      const ViewWarp& w, const float* place_thumb,
+                                      const float* place_inv_depth, double yaw0_deg,
+                                      double lateral0_m, double forward0_m,
+                                      const PhotometricRefineParams& params) {
+  if (const std::string why = params.validate(); !why.empty()) throw InputError(why);
+  WF_ASSERT(g.depth_dim() > 0 && place_inv_depth != nullptr && place_thumb != nullptr,
+            "photometric refinement needs the place's thumbnail and depth");
+  const int tw = g.thumb_width, th = g.thumb_height;
+  // Inverse depth at the thumbnail's pixels (it covers the same cut as the HOG view).
+  const cv::Mat grid(g.depth_height, g.depth_width, CV_32F, const_cast<float*>(place_inv_depth));
+  cv::Mat iz;
+  cv::resize(grid, iz, cv::Size(tw, th), 0, 0, cv::INTER_LINEAR);
+  // Rays of the thumbnail's pixels (as in makeViewWarp with thumb = true).
+  const double s = static_cast<double>(tw) / g.view_width;
+  const double sy = static_cast<double>(th) / g.image_height;
+  const double x0s = std::lround((0.5 * g.image_width - 0.5 * g.view_width) * s);
+  std::vector<float> rx(tw), ry(th);
+  for (int u = 0; u < tw; ++u)
+    rx[u] = static_cast<float>((((u + x0s + 0.5) / s - 0.5) - g.cx) / g.fx);
+  for (int v = 0; v < th; ++v) ry[v] = static_cast<float>((((v + 0.5) / sy - 0.5) - g.cy) / g.fy);
+  // The levels were made for the HOG view's resolution; the thumbnail's differs by this.
+  const double thumb_scale = static_cast<double>(tw) / g.desc_width;
+  const float limit_x = static_cast<float>(w.query_width - 0.5);
+  const float limit_y = static_cast<float>(w.query_height - 0.5);
+  std::vector<float> mx(tw), my(tw), view(static_cast<size_t>(tw) * th);
+  PhotometricHeading best;
+  auto cost = [&](double yaw, double lat, double fwd) {
+    const float a = static_cast<float>(yaw * M_PI / 180.0), ca = std::cos(a), sa = std::sin(a);
+    const int level = viewWarpLevel(yaw);
+    const float p =
+        static_cast<float>(std::min(1.0, w.pre_scale * thumb_scale) * std::pow(2.0, -0.5 * level));
+    const RowProjection rp{ca,
+                           sa,
+                           static_cast<float>(lat),
+                           static_cast<float>(fwd),
+                           static_cast<float>(w.qfx),
+                           static_cast<float>(w.qcx),
+                           static_cast<float>(w.qcy),
+                           p,
+                           limit_x,
+                           limit_y};
+    const cv::Mat& im = levels.at(level);
+    const float fy = static_cast<float>(w.qfy);
+    const int lw = im.cols, lh = im.rows;
+    const float inf = std::numeric_limits<float>::infinity();
+    for (int v = 0; v < th; ++v) {
+      float bounds[4] = {inf, -inf, inf, -inf};
+      if (!projectRow(rp, rx.data(), iz.ptr<float>(v), fy * ry[v], tw, mx.data(), my.data(),
+                      bounds)) {
+        return inf;
+      }
+      // Bilinear samples of the level (clamped to it).
+      float* out = view.data() + static_cast<size_t>(v) * tw;
+      for (int u = 0; u < tw; ++u) {
+        const float x = std::clamp(mx[u], 0.0f, static_cast<float>(lw - 1));
+        const float y = std::clamp(my[u], 0.0f, static_cast<float>(lh - 1));
+        const int xi = std::min(static_cast<int>(x), lw - 2 < 0 ? 0 : lw - 2);
+        const int yi = std::min(static_cast<int>(y), lh - 2 < 0 ? 0 : lh - 2);
+        const float fx = x - xi, fyy = y - yi;
+        const uint8_t* r0 = im.ptr<uint8_t>(yi) + xi;
+        const uint8_t* r1 = im.ptr<uint8_t>(std::min(yi + 1, lh - 1)) + xi;
+        const int dx = xi + 1 < lw ? 1 : 0;
+        const float top = r0[0] + fx * (static_cast<float>(r0[dx]) - r0[0]);
+        const float bot = r1[0] + fx * (static_cast<float>(r1[dx]) - r1[0]);
+        out[u] = top + fyy * (bot - top);
+      }
+    }
+    ++best.candidates;
+    return patchNormalizedDiff(view.data(), place_thumb, tw, th, g.patch_size);
+  };
+  auto consider = [&](double yaw, double lat, double fwd) {
+    const float c = cost(yaw, lat, fwd);
+    if (std::isfinite(c) && (!best.valid || c < best.cost)) {
+      best.valid = true;
+      best.cost = c;
+      best.yaw_deg = yaw;
+      best.lateral_m = lat;
+      best.forward_m = fwd;
+    }
+    return c;
+  };
+  // 1: yaw at the estimate's offsets.
+  const double step = params.yaw_step_deg;
+  const int half = static_cast<int>(std::floor(params.yaw_half_range_deg / step + 1e-9));
+  if (params.grid_lateral_m.empty()) {
+    for (int k = -half; k <= half; ++k) consider(yaw0_deg + k * step, lateral0_m, forward0_m);
+  } else {
+    for (double fwd : params.grid_forward_m) {
+      for (double lat : params.grid_lateral_m) {
+        for (int k = -half; k <= half; ++k) consider(yaw0_deg + k * step, lat, fwd);
+      }
+    }
+    lateral0_m = best.lateral_m;
+    forward0_m = best.forward_m;
+  }
+  if (!best.valid) return best;
+  // 2: the offsets at the best yaw.
+  const double y1 = best.yaw_deg;
+  for (double dl : params.lateral_m) consider(y1, lateral0_m + dl, forward0_m);
+  const double l1 = best.lateral_m;
+  for (double df : params.forward_m) consider(y1, l1, forward0_m + df);
+  // 3: yaw at half the step around the best (one more half step out while the best moves
+  // to an end), then a parabola through the best and its two neighbours.
+  const double hs = 0.5 * step;
+  const double l2 = best.lateral_m, f2 = best.forward_m;
+  double yc = best.yaw_deg;
+  float c0 = best.cost, cm = cost(yc - hs, l2, f2), cp = cost(yc + hs, l2, f2);
+  for (int moves = 0; moves < 2 && std::isfinite(c0); ++moves) {
+    if (std::isfinite(cm) && cm < c0 && !(std::isfinite(cp) && cp < cm)) {
+      yc -= hs, cp = c0, c0 = cm, cm = cost(yc - hs, l2, f2);
+    } else if (std::isfinite(cp) && cp < c0) {
+      yc += hs, cm = c0, c0 = cp, cp = cost(yc + hs, l2, f2);
+    } else {
+      break;
+    }
+  }
+  best.yaw_deg = yc;
+  best.cost = c0;
+  if (std::isfinite(cm) && std::isfinite(cp)) {
+    const double den = static_cast<double>(cm) - 2.0 * c0 + cp;
+    if (den > 1e-12) best.yaw_deg += std::clamp(0.5 * (cm - cp) / den, -0.5, 0.5) * hs;
   }
   return best;
 }

@@ -39,6 +39,8 @@ std::string RouteLocalizerParams::validate() const {
   if (exclude < 0 || prob_radius < 0) return "exclude and prob_radius must be >= 0";
   if (heading_neighbours < 0) return "heading_neighbours must be >= 0";
   if (heading_fit_neighbours < 0) return "heading_fit_neighbours must be >= 0";
+  if (parallax_views < 0) return "parallax_views must be >= 0";
+  if (heading_fill_minima < 1) return "heading_fill_minima must be >= 1";
   if (!(heading_fit_margin >= 0.0f && heading_fit_margin < 1.0f))
     return "heading_fit_margin must be in [0, 1)";
   if (parallax_seeds < 1) return "parallax_seeds must be >= 1";
@@ -48,6 +50,7 @@ std::string RouteLocalizerParams::validate() const {
   if (!(speed_min >= 0.0 && speed_max >= speed_min && speed_max <= 50.0))
     return "speed clamp must satisfy 0 <= speed_min <= speed_max <= 50";
   if (!(startup_penalty_scale >= 0.0)) return "startup_penalty_scale must be >= 0";
+  if (std::string why = photometric.validate(); !why.empty()) return why;
   return parallax.validate();
 }
 
@@ -168,20 +171,40 @@ RouteLocalizer::HeadingFit RouteLocalizer::fitHeading(std::vector<std::vector<fl
   const float* r = placeDesc(place);
   const size_t d = static_cast<size_t>(dim());
   if (levels) {
-    // Fill the neighbours of the coarse best so that the parabola has its three points.
-    int kbest = -1;
-    float best = std::numeric_limits<float>::infinity();
-    for (size_t k = 0; k < q.size(); ++k) {
-      if (q[k].empty()) continue;
-      const float c = vision::meanAbsDiff(q[k].data(), r, d);
-      if (c < best) best = c, kbest = static_cast<int>(k);
+    // Fill the neighbours of the coarse scan's best local minima (every second offset at
+    // first) so that the parabola has its three points and a minimum between two coarse
+    // offsets is not missed.
+    const int m = static_cast<int>(q.size());
+    std::vector<float> c(m, std::numeric_limits<float>::infinity());
+    for (int k = 0; k < m; ++k) {
+      if (!q[k].empty()) c[k] = vision::meanAbsDiff(q[k].data(), r, d);
     }
+    std::vector<std::pair<float, int>> minima;
+    for (int k = 0; k < m; ++k) {
+      if (!std::isfinite(c[k])) continue;
+      int a = k - 1, b = k + 1;  // nearest evaluated neighbours
+      while (a >= 0 && !std::isfinite(c[a])) --a;
+      while (b < m && !std::isfinite(c[b])) ++b;
+      if ((a < 0 || c[a] >= c[k]) && (b >= m || c[b] >= c[k])) minima.emplace_back(c[k], k);
+    }
+    std::sort(minima.begin(), minima.end());
+    if (static_cast<int>(minima.size()) > params_.heading_fill_minima)
+      minima.resize(std::max(0, params_.heading_fill_minima));
     std::vector<uint8_t> want(q.size(), 0);
     bool any = false;
-    for (int k : {kbest - 1, kbest + 1}) {
-      if (kbest >= 0 && k >= 0 && k < static_cast<int>(q.size()) && q[k].empty()) {
-        want[k] = 1;
-        any = true;
+    for (const auto& [cost, kbest] : minima) {
+      for (int k : {kbest - 1, kbest + 1}) {
+        if (k >= 0 && k < m && q[k].empty() && !warp_.map_x[k].empty()) {
+          want[k] = 1;
+          any = true;
+        }
+      }
+    }
+    if (params_.full_heading_scan) {
+      // Every scan offset (5 degrees apart): the coarse best of every second one is often
+      // not where the finer scan's minimum is.
+      for (size_t k = 0; k < q.size(); ++k) {
+        if (q[k].empty() && !warp_.map_x[k].empty()) want[k] = 1, any = true;
       }
     }
     if (any) {
@@ -225,17 +248,46 @@ RouteLocalizer::HeadingFit RouteLocalizer::fitHeading(std::vector<std::vector<fl
       if (apart) seeds.push_back(offsets_deg_[k]);
     }
   }
+  // The views: this place's, and with parallax_views its neighbours' where the route knows
+  // where their cameras were (ground truth or SLAM poses).
+  std::vector<ParallaxView> views = {ParallaxView{route_.hogOf(place), route_.invDepthOf(place)}};
+  const RoutePlace& pp = route_.places[place];
+  if (params_.parallax_views > 0 && pp.p_world && pp.q_world_cam) {
+    const int n = static_cast<int>(route_.size());
+    for (int k = std::max(0, place - params_.parallax_views);
+         k <= std::min(n - 1, place + params_.parallax_views); ++k) {
+      const RoutePlace& pk = route_.places[k];
+      if (k == place || !pk.p_world || !pk.q_world_cam) continue;
+      const Eigen::Vector3d t = pp.q_world_cam->conjugate() * (*pk.p_world - *pp.p_world);
+      const Eigen::Vector3d a =
+          pp.q_world_cam->conjugate() * (*pk.q_world_cam * Eigen::Vector3d::UnitZ());
+      views.push_back(ParallaxView{route_.hogOf(k), route_.invDepthOf(k), t.x(), t.z(),
+                                   std::atan2(a.x(), a.z()) * 180.0 / M_PI});
+    }
+  }
   ParallaxHeading best;
   for (double s : seeds) {
-    const ParallaxHeading ph = parallaxHeading(*levels, route_.geom, warp_, route_.hogOf(place),
-                                               route_.invDepthOf(place), s, params_.parallax);
+    const ParallaxHeading ph =
+        parallaxHeading(*levels, route_.geom, warp_, views, s, params_.parallax);
     if (ph.valid && (!best.valid || ph.cost < best.cost)) best = ph;
   }
   if (best.valid) {
     fit.heading_deg = best.yaw_deg;
+    fit.parallax_heading_deg = best.yaw_deg;
     fit.parallax = true;
     fit.lateral_m = best.lateral_m;
     fit.cost = best.cost;
+    const RouteGeometry& g = route_.geom;
+    if (params_.photometric.enabled && !route_.thumbs.empty()) {
+      const PhotometricHeading ph =
+          photometricHeading(*levels, g, warp_, route_.thumbOf(place), route_.invDepthOf(place),
+                             best.yaw_deg, best.lateral_m, best.forward_m, params_.photometric);
+      if (ph.valid) {
+        fit.heading_deg = ph.yaw_deg;
+        fit.lateral_m = ph.lateral_m;
+        fit.photometric = true;
+      }
+    }
   }
   return fit;
 }
@@ -262,6 +314,8 @@ void RouteLocalizer::heading(std::vector<std::vector<float>>& q, QueryLevels* le
   fix.heading_deg = chosen.heading_deg;
   fix.rotation_heading_deg = chosen.rotation_heading_deg;
   fix.parallax = chosen.parallax;
+  fix.photometric = chosen.photometric;
+  fix.parallax_heading_deg = chosen.parallax_heading_deg;
   fix.lateral_m = chosen.lateral_m;
   fix.heading_cost = chosen.cost;
   fix.heading_range_deg = headingRange(q);
@@ -315,6 +369,8 @@ RouteFix RouteLocalizer::headingAt(const cv::Mat& image, int place) {
   fix.heading_deg = f.heading_deg;
   fix.rotation_heading_deg = f.rotation_heading_deg;
   fix.parallax = f.parallax;
+  fix.photometric = f.photometric;
+  fix.parallax_heading_deg = f.parallax_heading_deg;
   fix.lateral_m = f.lateral_m;
   fix.heading_cost = f.cost;
   return fix;

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <tuple>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -445,6 +446,120 @@ TEST(RouteHeading, ParallaxScanUndoesLateralOffset) {
     EXPECT_NEAR(e.heading_deg, turn, 2.0) << "exact, lateral " << lateral << " turn " << turn;
   }
   EXPECT_GT(rot_worst, 4.0);  // the rotation-only scan is fooled (why the depth is stored)
+}
+
+// The photometric refinement (the place's grey thumbnail through its depth, sub-degree
+// steps): with the walker's offset known it finds turns between the HOG scans' grid steps to
+// within half a degree, from a start 3 degrees off; in the localizer it refines the parallax
+// scan's heading when switched on (off by default: on the rendered runs the offsets, not the
+// cost's resolution, limit the heading).
+TEST(RouteHeading, PhotometricRefinementFindsTheTurnWhenTheOffsetIsKnown) {
+  const wayfinder::PinholeCamera rec = cameraWithHfov(61.7), wide = cameraWithHfov(120.0);
+  Route r;
+  r.geom = halfViewGeometry(rec);
+  r.geom.depth_width = r.geom.desc_width / 2;
+  r.geom.depth_height = r.geom.desc_height / 2;
+  const Corridor corridor(11);
+  cv::Mat depth;
+  const cv::Mat im = corridor.render(rec, 0.0, Eigen::Vector3d::Zero(), &depth);
+  r.places.push_back(RoutePlace{});
+  r.hog = routeHogAt(im, r.geom, 0.5 * im.cols);
+  r.thumbs = routeThumbAt(im, r.geom, 0.5 * im.cols);
+  r.inv_depth = routeInvDepthAt(depth, r.geom);
+  const ViewWarp w = makeViewWarp(r.geom, wide, wide.width, wide.height, {0.0}, false);
+  for (const auto& [lateral, turn] : std::vector<std::pair<double, double>>{
+           {0.3, 3.7}, {-0.2, -11.3}, {0.1, 16.8}, {0.35, -6.2}, {-0.3, 8.9}}) {
+    const cv::Mat q = corridor.render(wide, -turn, Eigen::Vector3d(lateral, 0.0, 0.0), nullptr);
+    QueryLevels levels(q, w);
+    PhotometricRefineParams pp;
+    pp.enabled = true;
+    pp.lateral_m.clear();
+    const PhotometricHeading ph = photometricHeading(
+        levels, r.geom, w, r.thumbs.data(), r.inv_depth.data(), turn + 3.0, lateral, 0.0, pp);
+    ASSERT_TRUE(ph.valid);
+    EXPECT_NEAR(ph.yaw_deg, turn, 0.5) << "lateral " << lateral << " turn " << turn;
+    EXPECT_GT(ph.candidates, 8);
+    // In the localizer: the refinement starts from the parallax scan's estimate.
+    RouteLocalizerParams lp;
+    lp.seq.ds = 1;
+    lp.photometric.enabled = true;
+    RouteLocalizer loc(r, lp);
+    loc.setQueryCamera(wide);
+    const RouteFix f = loc.process(q);
+    ASSERT_TRUE(f.parallax);
+    ASSERT_TRUE(f.photometric);
+    EXPECT_NEAR(f.heading_deg, turn, 2.0) << "lateral " << lateral << " turn " << turn;
+    EXPECT_NEAR(f.heading_deg, f.parallax_heading_deg, lp.photometric.yaw_half_range_deg + 1.0);
+    // Off (the default), the parallax scan's heading is reported.
+    RouteLocalizer off(r, RouteLocalizerParams{});
+    off.setQueryCamera(wide);
+    const RouteFix g = off.process(q);
+    EXPECT_FALSE(g.photometric);
+    EXPECT_DOUBLE_EQ(g.heading_deg, f.parallax_heading_deg);
+  }
+  // Bad parameters are input errors.
+  RouteLocalizerParams bad;
+  bad.photometric.yaw_step_deg = 0.0;
+  EXPECT_FALSE(bad.validate().empty());
+  bad = RouteLocalizerParams{};
+  bad.photometric.lateral_m = {3.0};
+  EXPECT_THROW(RouteLocalizer(r, bad), wayfinder::InputError);
+}
+
+// Three places recorded a metre apart along the corridor (poses known): one pose fitted to
+// all three views (each seen from its own camera) finds the walker's turn and offset, beside
+// and between the places; the neighbours' views are turned into the heading place's frame.
+TEST(RouteHeading, MultiViewParallaxFitsOnePoseToNeighbouringViews) {
+  const wayfinder::PinholeCamera rec = cameraWithHfov(61.7), wide = cameraWithHfov(120.0);
+  Route r;
+  r.geom = halfViewGeometry(rec);
+  r.geom.depth_width = r.geom.desc_width / 2;
+  r.geom.depth_height = r.geom.desc_height / 2;
+  const Corridor corridor(5);
+  for (int i = 0; i < 3; ++i) {
+    cv::Mat depth;
+    const Eigen::Vector3d at(0.0, 0.0, static_cast<double>(i));
+    const cv::Mat im = corridor.render(rec, 0.0, at, &depth);
+    RoutePlace p;
+    p.p_world = at;
+    p.q_world_cam = Eigen::Quaterniond::Identity();
+    p.distance_m = i;
+    r.places.push_back(p);
+    const auto h = routeHogAt(im, r.geom, 0.5 * im.cols);
+    const auto t = routeThumbAt(im, r.geom, 0.5 * im.cols);
+    const auto z = routeInvDepthAt(depth, r.geom);
+    r.hog.insert(r.hog.end(), h.begin(), h.end());
+    r.thumbs.insert(r.thumbs.end(), t.begin(), t.end());
+    r.inv_depth.insert(r.inv_depth.end(), z.begin(), z.end());
+  }
+  RouteLocalizerParams lp;
+  lp.parallax_views = 1;
+  RouteLocalizer loc(r, lp);
+  loc.setQueryCamera(wide);
+  for (const auto& [lateral, forward, turn] : std::vector<std::tuple<double, double, double>>{
+           {0.3, 0.0, 6.0}, {-0.35, 0.3, -12.0}, {0.2, -0.3, 15.0}}) {
+    const cv::Mat q =
+        corridor.render(wide, -turn, Eigen::Vector3d(lateral, 0.0, 1.0 + forward), nullptr);
+    const RouteFix f = loc.headingAt(q, 1);
+    ASSERT_TRUE(f.parallax);
+    EXPECT_NEAR(f.heading_deg, turn, 2.0) << "lateral " << lateral << " turn " << turn;
+    EXPECT_NEAR(f.lateral_m, lateral, 0.2) << "lateral " << lateral << " turn " << turn;
+  }
+  // The neighbours' poses enter the fit: with place 2's pose moved 2 m sideways (a wrong
+  // record) its view no longer agrees, and the fitted lateral offset is pulled off.
+  Route wrong = r;
+  wrong.places[2].p_world = Eigen::Vector3d(2.0, 0.0, 2.0);
+  wrong.places[0].p_world = Eigen::Vector3d(2.0, 0.0, 0.0);
+  RouteLocalizer off(wrong, lp);
+  off.setQueryCamera(wide);
+  const cv::Mat q = corridor.render(wide, -6.0, Eigen::Vector3d(0.3, 0.0, 1.0), nullptr);
+  const RouteFix f = off.headingAt(q, 1);
+  const RouteFix g = loc.headingAt(q, 1);
+  EXPECT_GT(std::abs(f.heading_deg - 6.0) + std::abs(f.lateral_m - 0.3),
+            std::abs(g.heading_deg - 6.0) + std::abs(g.lateral_m - 0.3));
+  RouteLocalizerParams bad;
+  bad.parallax_views = -1;
+  EXPECT_FALSE(bad.validate().empty());
 }
 
 // The query's half-octave levels (area averaging, our separable taps) agree with OpenCV's

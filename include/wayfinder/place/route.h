@@ -165,12 +165,67 @@ struct ParallaxHeading {
   float cost = 0.0f;       ///< its mean absolute HOG difference
   int candidates = 0;      ///< candidates evaluated
 };
+/// One recorded view for a multi-view parallax scan: its HOG and inverse depth, and its camera
+/// in the first view's camera frame (ground plane: x right, z forward, turned right by yaw).
+struct ParallaxView {
+  const float* hog = nullptr;
+  const float* inv_depth = nullptr;
+  double x_m = 0.0, z_m = 0.0, yaw_deg = 0.0;
+};
+/// The parallax scan over a pose in the first view's frame, its cost the mean of the views'
+/// costs at that pose (a view the pose's camera leaves is left out; the first must fit). The
+/// yaw, lateral and forward offsets trade against each other in one view (near walls shift
+/// with both); views recorded a metre apart tell them apart.
+ParallaxHeading parallaxHeading(QueryLevels& levels, const RouteGeometry& geom,
+                                const ViewWarp& warp, const std::vector<ParallaxView>& views,
+                                double yaw0_deg, const ParallaxScanParams& params);
 /// Best (yaw, lateral, forward) for `place_hog` / `place_inv_depth` (geom.depth_dim() values)
 /// around yaw0_deg, sampling the query from `levels` with `warp`'s intrinsics.
 ParallaxHeading parallaxHeading(QueryLevels& levels, const RouteGeometry& geom,
                                 const ViewWarp& warp, const float* place_hog,
                                 const float* place_inv_depth, double yaw0_deg,
                                 const ParallaxScanParams& params);
+/// Photometric refinement of a heading (RGB-D routes): around a (yaw, lateral, forward)
+/// estimate of the HOG scans, the place's grey thumbnail (patch-normalized, stored in the
+/// route) is compared pixel by pixel with the query resampled through the place's depth into
+/// the candidate camera and patch-normalized the same way (mean absolute difference). The
+/// thumbnail's pixels are about 0.5 degrees apart where HOG's cells are 4, so the yaw is
+/// found at sub-degree steps: yaw at yaw_step_deg within +-yaw_half_range_deg at the
+/// estimate's offsets, then the lateral offsets tried at the best yaw, then yaw again at half
+/// the step around the best, with a parabolic sub-step.
+struct PhotometricRefineParams {
+  /// Off by default: on the six rendered runs it moved the heading at the true place by
+  /// fractions of a degree and changed 2-5 frames per run in both directions (the offsets the
+  /// HOG scan gives it, not the cost's resolution, limit the heading; docs/route_localization.md).
+  bool enabled = false;
+  double yaw_half_range_deg = 4.0;  ///< yaw tried around the estimate, +-degrees
+  double yaw_step_deg = 1.0;        ///< first pass's yaw step, degrees
+  std::vector<double> lateral_m = {-0.2, -0.1, 0.1, 0.2};  ///< offsets tried, m (added)
+  std::vector<double> forward_m = {};                      ///< forward offsets tried, m (added)
+  /// Non-empty: a first pass over the grid of these lateral x grid_forward_m offsets (m,
+  /// absolute) x the yaw range instead of the estimate's offsets only.
+  std::vector<double> grid_lateral_m = {};
+  std::vector<double> grid_forward_m = {0.0};  ///< forward offsets of that grid, m
+  /// Empty when valid; otherwise what is wrong.
+  std::string validate() const;
+};
+/// Result of photometricHeading().
+struct PhotometricHeading {
+  bool valid = false;      ///< false: no candidate fitted in the query
+  double yaw_deg = 0.0;    ///< best yaw (right positive, parabolic sub-step)
+  double lateral_m = 0.0;  ///< best lateral offset, m
+  double forward_m = 0.0;  ///< best forward offset, m
+  float cost = 0.0f;       ///< mean absolute difference of patch-normalized grey values
+  int candidates = 0;      ///< candidates evaluated
+};
+/// Refines (yaw0, lateral0, forward0) against `place_thumb` (geom.thumb_dim() values) with
+/// `place_inv_depth` (geom.depth_dim() values), sampling the query from `levels` with
+/// `warp`'s intrinsics (a HOG warp: its levels are used for the thumbnail's resolution).
+PhotometricHeading photometricHeading(QueryLevels& levels, const RouteGeometry& geom,
+                                      const ViewWarp& warp, const float* place_thumb,
+                                      const float* place_inv_depth, double yaw0_deg,
+                                      double lateral0_m, double forward0_m,
+                                      const PhotometricRefineParams& params);
 /// Thumbnails of each resampled view (empty where the view leaves the query). Thread-safe.
 std::vector<std::vector<float>> routeThumbsWarped(const cv::Mat& image, const RouteGeometry& geom,
                                                   const ViewWarp& warp);

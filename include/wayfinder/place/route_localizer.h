@@ -32,11 +32,20 @@ struct RouteLocalizerParams {
   /// of them, and their spread is then noise. 0: seq.norm_window places only.
   double norm_window_m = 30.0;
   ParallaxScanParams parallax;  ///< its offsets
+  /// After the parallax scan: photometric refinement of its heading against the place's
+  /// grey thumbnail (RGB-D routes with a query camera; see photometricHeading()).
+  PhotometricRefineParams photometric;
   /// Parallax searches around this many local minima of the rotation-only scan (best first,
   /// more than the search's yaw range apart); the lowest cost wins.
   int parallax_seeds = 1;
   int match_offset_stride = 2;  ///< use every Nth scan offset in matching (>= 1)
-  int exclude = 10;             ///< places excluded around the best for the ratio test
+  /// With a query camera the heading scan is coarse to fine: the offsets used in matching
+  /// (every match_offset_stride-th), then the neighbours of this many of their best local
+  /// minima (1: the best only, which misses a minimum between two coarse offsets).
+  int heading_fill_minima = 2;
+  /// ... or every scan offset (scan_step_deg apart) at once.
+  bool full_heading_scan = false;
+  int exclude = 10;  ///< places excluded around the best for the ratio test
   /// The heading is taken to the view, among the matched place +- this many, that the query
   /// frame resembles most (smallest difference; neighbours of a sequence match are often
   /// nearer the walker); 0: the matched place's.
@@ -49,6 +58,9 @@ struct RouteLocalizerParams {
   /// A neighbour's fit replaces the heading place's only when its cost is lower by this
   /// fraction.
   float heading_fit_margin = 0.0f;
+  /// The parallax scan fits one pose to the heading place's view and to this many
+  /// neighbours' each side (their recorded camera poses known), the mean cost of the views.
+  int parallax_views = 0;
   int prob_radius = 2;          ///< belief summed over +-this many places for "probability"
   bool start_at_first = false;  ///< prior: the walker starts at the first place (route start)
   int start_spread = 3;         ///< with start_at_first: prior uniform over this many places
@@ -82,6 +94,8 @@ struct RouteFix {
   double heading_range_deg = 0.0;     ///< largest scan offset that fitted in the query, degrees
   double rotation_heading_deg = 0.0;  ///< the rotation-only scan's heading (before parallax)
   bool parallax = false;              ///< heading_deg came from the parallax-aware scan
+  bool photometric = false;           ///< ... refined photometrically
+  double parallax_heading_deg = 0.0;  ///< the parallax scan's heading (before refinement)
   double lateral_m = 0.0;             ///< with parallax: estimated offset right of the route
   float heading_cost = 0.0f;          ///< HOG difference of the heading's best fit
   double process_ms = 0.0;            ///< wall time of process() for this frame, ms
@@ -142,7 +156,8 @@ class RouteLocalizer {
   struct HeadingFit {
     bool valid = false;
     double heading_deg = 0.0, rotation_heading_deg = 0.0, lateral_m = 0.0;
-    bool parallax = false;
+    double parallax_heading_deg = 0.0;
+    bool parallax = false, photometric = false;
     float cost = std::numeric_limits<float>::infinity();  // HOG difference of the best fit
   };
   HeadingFit fitHeading(std::vector<std::vector<float>>& q, QueryLevels* levels, int place) const;
