@@ -1,6 +1,7 @@
 // `wayfinder map --dataset D --out M.wfmap` builds a map file with SLAM and the place index;
 // `wayfinder map info M` summarizes one (docs/map_file.md).
 #include <wayfinder/core/error.h>
+#include <wayfinder/core/time.h>
 #include <wayfinder/eval/metrics.h>
 #include <wayfinder/io/tum_dataset.h>
 #include <wayfinder/map/map_file.h>
@@ -11,6 +12,7 @@
 #include <cmath>
 #include <cstdio>
 #include <map>
+#include <nlohmann/json.hpp>
 #include <utility>
 #include <ctime>
 #include <fstream>
@@ -23,10 +25,12 @@ namespace {
 
 struct MapOptions {
   std::string dataset, out, vocab, floorplan, camera_yaml, info_path;
-  std::string loop = "on", dynamic = "off", traj_out, reinit = "on";
+  std::string loop = "on", dynamic = "off", traj_out, reinit = "on", loops_json;
   int64_t max_frames = -1;
   int loop_global_ba = wayfinder::slam::LoopCloserParams{}.global_ba_iterations;
   bool release_anchors = wayfinder::slam::LoopCloserParams{}.release_merged_anchors;
+  double ambiguity_m = wayfinder::slam::LoopCloserParams{}.ambiguity_m;
+  double merge_confirm_m = wayfinder::slam::LoopCloserParams{}.merge_confirm_m;
   bool threaded = false;
   bool quiet = false;
   bool dump = false;
@@ -61,9 +65,10 @@ void printLoops(const char* label, const wayfinder::slam::LoopStats& l,
   std::printf(
       "%sloops: %d keyframes checked, %d consistent candidates, %d closed (%d between map "
       "segments), %d rejected by geometry, %d by the correction check, %d as no loop (way "
-      "too short for the distance, or no turn)\n",
+      "too short for the distance, or no turn), %d as ambiguous (another candidate put the "
+      "keyframe elsewhere), %d merges waiting for a confirmation\n",
       label, l.keyframes_checked, l.candidates, l.accepted, l.segments_merged, l.rejected_geometry,
-      l.rejected_correction, l.rejected_no_loop);
+      l.rejected_correction, l.rejected_no_loop, l.rejected_ambiguous, l.rejected_unconfirmed);
   std::map<int64_t, wayfinder::SE3> gt;
   for (const auto& f : ds.frames())
     if (f.T_world_cam_gt) gt[f.t_ns] = *f.T_world_cam_gt;
@@ -103,7 +108,8 @@ void printLoops(const char* label, const wayfinder::slam::LoopStats& l,
       if (const auto off = offTruth(e, e.T_cand_kf)) (isTrue(*off) ? n.first : n.second)++;
     return n;
   };
-  const auto refused = countTrue(l.refused), no_loops = countTrue(l.no_loops);
+  const auto refused = countTrue(l.refused), no_loops = countTrue(l.no_loops),
+             ambiguous = countTrue(l.ambiguous), unconfirmed = countTrue(l.unconfirmed);
   for (size_t i = 0; i < l.no_loops.size() && i < 10; ++i)
     if (const auto& e = l.no_loops[i]; const auto off = offTruth(e, e.T_cand_kf))
       std::printf(
@@ -114,9 +120,54 @@ void printLoops(const char* label, const wayfinder::slam::LoopStats& l,
   if (!gt.empty())
     std::printf(
         "%sloops vs truth (edge within 0.3 m, 3 deg): closed %d true, %d false; refused by the "
-        "correction check %d true, %d false; refused as no loop %d true, %d false\n",
+        "correction check %d true, %d false; refused as no loop %d true, %d false; refused as "
+        "ambiguous %d true, %d false; unconfirmed merges %d true, %d false\n",
         label, true_closed, false_closed, refused.first, refused.second, no_loops.first,
-        no_loops.second);
+        no_loops.second, ambiguous.first, ambiguous.second, unconfirmed.first, unconfirmed.second);
+}
+
+// Every verified loop candidate (closed, refused by the correction check, refused as no loop)
+// as JSON lines, with the truth comparison when the recording has ground truth: the material
+// to judge the loop checks' thresholds offline.
+void writeLoopsJson(const std::string& path, const wayfinder::slam::LoopStats& l,
+                    const wayfinder::io::TumDataset& ds) {
+  std::ofstream out(path);
+  if (!out) throw wayfinder::IoError("cannot write " + path);
+  std::map<int64_t, wayfinder::SE3> gt;
+  for (const auto& f : ds.frames())
+    if (f.T_world_cam_gt) gt[f.t_ns] = *f.T_world_cam_gt;
+  auto write = [&](const char* kind, const wayfinder::slam::LoopEvent& e) {
+    nlohmann::json j = {{"kind", kind},
+                        {"keyframe", e.keyframe},
+                        {"candidate", e.candidate},
+                        {"inliers", e.inliers},
+                        {"correction_m", e.correction_m},
+                        {"correction_deg", e.correction_deg},
+                        {"path_m", e.path_m},
+                        {"drift_path_m", e.drift_path_m},
+                        {"separation_m", e.separation_m},
+                        {"turn_deg", e.turn_deg},
+                        {"merged_segments", e.merged_segments},
+                        {"t_keyframe", wayfinder::nsToSeconds(e.t_keyframe_ns)},
+                        {"t_candidate", wayfinder::nsToSeconds(e.t_candidate_ns)}};
+    const auto a = gt.find(e.t_candidate_ns), b = gt.find(e.t_keyframe_ns);
+    if (a != gt.end() && b != gt.end()) {
+      const wayfinder::SE3 T_true = a->second.inverse() * b->second;
+      const wayfinder::SE3 err = T_true.inverse() * e.T_cand_kf;
+      const wayfinder::SE3 before = T_true.inverse() * e.T_cand_kf_before;
+      j["edge_off_m"] = err.translation().norm();
+      j["edge_off_deg"] = rotationDeg(err);
+      j["before_off_m"] = before.translation().norm();
+      j["before_off_deg"] = rotationDeg(before);
+      j["true_separation_m"] = T_true.translation().norm();
+    }
+    out << j.dump() << "\n";
+  };
+  for (const auto& e : l.loops) write("closed", e);
+  for (const auto& e : l.refused) write("refused_correction", e);
+  for (const auto& e : l.no_loops) write("no_loop", e);
+  for (const auto& e : l.ambiguous) write("ambiguous", e);
+  for (const auto& e : l.unconfirmed) write("unconfirmed_merge", e);
 }
 
 }  // namespace
@@ -142,9 +193,22 @@ void addCommand_map(CLI::App& app) {
       ->capture_default_str();
   cmd->add_flag("--loop-release-anchors", o->release_anchors,
                 "A loop merging two map segments lets BA move the newer segment's first keyframe");
-  cmd->add_option("--dynamic", o->dynamic, "Reject moving people: off | detect | geometry | both")
+  cmd->add_option("--loop-ambiguity", o->ambiguity_m,
+                  "Refuse a loop when another passing candidate puts the keyframe more than "
+                  "this far away, m (0: off)")
+      ->capture_default_str();
+  cmd->add_option("--loop-merge-confirm", o->merge_confirm_m,
+                  "Close a loop between two map segments only when a candidate from a keyframe "
+                  "this far back along the way asked for the same correction, m (0: off)")
+      ->capture_default_str();
+  cmd->add_option("--dynamic", o->dynamic,
+                  "Reject moving people: off | detect | geometry | both | truth (the simulator's "
+                  "person masks, for diagnosis)")
       ->capture_default_str();
   cmd->add_option("--trajectory", o->traj_out, "Write every frame's pose (TUM format)");
+  cmd->add_option("--loops-json", o->loops_json,
+                  "Write every verified loop candidate (closed and refused, with the truth "
+                  "comparison) as JSON lines");
   cmd->add_option("--reinit", o->reinit,
                   "on: a loss in unmapped space starts a new map segment; off: stay lost until "
                   "relocalization")
@@ -184,10 +248,14 @@ void addCommand_map(CLI::App& app) {
     p.slam.threaded = o->threaded;
     p.slam.loop.global_ba_iterations = o->loop_global_ba;
     p.slam.loop.release_merged_anchors = o->release_anchors;
+    p.slam.loop.ambiguity_m = o->ambiguity_m;
+    p.slam.loop.merge_confirm_m = o->merge_confirm_m;
     p.slam.tracker.reinit = o->reinit == "on";
     p.max_frames = o->max_frames;
     p.progress = !o->quiet;
-    auto makeFilter = [&] {
+    auto makeFilter = [&]() -> std::shared_ptr<wayfinder::slam::FeatureFilter> {
+      // The simulator's person masks: what a perfect crowd filter would give (diagnosis).
+      if (o->dynamic == "truth") return std::make_shared<wayfinder::slam::TruthMaskFilter>(ds);
       wayfinder::slam::DynamicFilterParams dyn;
       dyn.mode = wayfinder::slam::parseDynamicMode(o->dynamic);
       return wayfinder::slam::makeDynamicFilter(dyn, ds.camera());
@@ -214,6 +282,7 @@ void addCommand_map(CLI::App& app) {
         wayfinder::map::buildMapFromDataset(ds, voc ? &*voc : nullptr, p, &rep);
     const char* label = p.loop_closing ? "loop on: " : "loop off: ";
     if (p.loop_closing) printLoops(label, rep.loops, ds);
+    if (p.loop_closing && !o->loops_json.empty()) writeLoopsJson(o->loops_json, rep.loops, ds);
     if (const auto ate = ateOf(ds, rep.trajectory)) {
       std::printf("%sATE RMSE %.3f m (median %.3f, max %.3f) over %d frames\n", label,
                   ate->stats.rmse, ate->stats.median, ate->stats.max, ate->stats.count);

@@ -84,6 +84,10 @@ std::string LoopCloserParams::validate() const {
   if (pose_graph_iterations < 1) os << "loop.pose_graph_iterations must be >= 1; ";
   if (cooldown_keyframes < 0) os << "loop.cooldown_keyframes must be >= 0; ";
   if (drift_min_weight < 1) os << "loop.drift_min_weight must be >= 1; ";
+  if (!(merge_confirm_m >= 0) || !(merge_agree_m > 0) || !(merge_agree_deg > 0))
+    os << "loop.merge_confirm_m must be >= 0, merge_agree_m and merge_agree_deg > 0; ";
+  if (!(ambiguity_m >= 0) || !(ambiguity_deg > 0))
+    os << "loop.ambiguity_m must be >= 0 and loop.ambiguity_deg > 0; ";
   if (global_ba_iterations < 0) os << "loop.global_ba_iterations must be >= 0; ";
   return os.str();
 }
@@ -272,12 +276,15 @@ bool LoopCloser::process(KeyFrameId kf) {
   KeyFrameId accepted = kNoId;
   LoopEvent ev;
   int rejected_geometry = 0, rejected_correction = 0, rejected_no_loop = 0;
-  std::vector<LoopEvent> refused, no_loops;
+  int rejected_ambiguous = 0, rejected_unconfirmed = 0;
+  std::vector<LoopEvent> refused, no_loops, ambiguous, unconfirmed;
   {
     auto lk = map_.lock();
     if (!map_.keyFrame(kf)) return false;
     candidates = detector_->detect(map_, kf);
     if (kf - last_loop_kf_ <= params_.loop.cooldown_keyframes) candidates.clear();
+    // Every candidate that passes all checks, in the detector's order.
+    std::vector<std::pair<Verification, LoopEvent>> passing;
     for (KeyFrameId cand : candidates) {
       if (!map_.keyFrame(cand)) continue;
       Verification vc = verify(kf, cand);
@@ -322,10 +329,61 @@ bool LoopCloser::process(KeyFrameId kf) {
         refused.push_back(ec);
         continue;
       }
-      v = std::move(vc);
-      accepted = cand;
-      ev = ec;
-      break;
+      passing.emplace_back(std::move(vc), ec);
+    }
+    // Two passing candidates of one map segment that put the keyframe in different places are
+    // two places looking alike (a door like the next one), and nothing says which is the true
+    // one: none is closed. Candidates agreeing on the pose (neighbours of one place) are fine.
+    const LoopCloserParams& lp = params_.loop;
+    bool is_ambiguous = false;
+    for (size_t i = 0; i < passing.size() && lp.ambiguity_m > 0; ++i)
+      for (size_t j = i + 1; j < passing.size(); ++j) {
+        const KeyFrame* ci = map_.keyFrame(passing[i].second.candidate);
+        const KeyFrame* cj = map_.keyFrame(passing[j].second.candidate);
+        if (ci->segment != cj->segment) continue;
+        const SE3 Ti = passing[i].first.T_cam_world.inverse();
+        const SE3 Tj = passing[j].first.T_cam_world.inverse();
+        if ((Ti.translation() - Tj.translation()).norm() > lp.ambiguity_m ||
+            rotationDeg(Ti, Tj) > lp.ambiguity_deg)
+          is_ambiguous = true;
+      }
+    if (is_ambiguous) {
+      rejected_ambiguous = static_cast<int>(passing.size());
+      for (const auto& pc : passing) ambiguous.push_back(pc.second);
+    } else if (!passing.empty()) {
+      v = std::move(passing.front().first);
+      ev = passing.front().second;
+      accepted = ev.candidate;
+    }
+    // A loop between two map segments moves a whole segment whose pose was a prediction, so
+    // no correction bound protects it; with merge_confirm_m > 0 it is closed only when an
+    // earlier candidate between the same two segments, from a keyframe at least that far back
+    // along the trajectory, asked for the same correction of the keyframe's segment.
+    if (accepted != kNoId && ev.merged_segments && lp.merge_confirm_m > 0) {
+      const KeyFrame* k = map_.keyFrame(kf);
+      const int sa = k->segment, sb = map_.keyFrame(accepted)->segment;
+      const SE3 correction = v.T_cam_world.inverse() * k->T_cam_world;  // old -> new world
+      bool confirmed = false;
+      for (const PendingMerge& pm : pending_merges_) {
+        if (std::minmax(pm.segment_a, pm.segment_b) != std::minmax(sa, sb) ||
+            !map_.keyFrame(pm.keyframe) || pathLength(pm.keyframe, kf) < lp.merge_confirm_m)
+          continue;
+        const Eigen::Vector3d c = k->centre();
+        if ((pm.correction * c - correction * c).norm() <= lp.merge_agree_m &&
+            rotationDeg(pm.correction, correction) <= lp.merge_agree_deg)
+          confirmed = true;
+      }
+      if (!confirmed) {
+        pending_merges_.push_back({sa, sb, kf, correction});
+        if (pending_merges_.size() > 50) pending_merges_.erase(pending_merges_.begin());
+        ++rejected_unconfirmed;
+        unconfirmed.push_back(ev);
+        accepted = kNoId;
+      } else {
+        std::erase_if(pending_merges_, [&](const PendingMerge& pm) {
+          return std::minmax(pm.segment_a, pm.segment_b) == std::minmax(sa, sb);
+        });
+      }
     }
     if (accepted != kNoId) {
       ev.points_fused = closeLoop(kf, accepted, v);
@@ -345,6 +403,10 @@ bool LoopCloser::process(KeyFrameId kf) {
   stats_.rejected_geometry += rejected_geometry;
   stats_.rejected_correction += rejected_correction;
   stats_.rejected_no_loop += rejected_no_loop;
+  stats_.rejected_ambiguous += rejected_ambiguous;
+  stats_.ambiguous.insert(stats_.ambiguous.end(), ambiguous.begin(), ambiguous.end());
+  stats_.rejected_unconfirmed += rejected_unconfirmed;
+  stats_.unconfirmed.insert(stats_.unconfirmed.end(), unconfirmed.begin(), unconfirmed.end());
   stats_.refused.insert(stats_.refused.end(), refused.begin(), refused.end());
   stats_.no_loops.insert(stats_.no_loops.end(), no_loops.begin(), no_loops.end());
   stats_.detect_ms.push_back(ms);

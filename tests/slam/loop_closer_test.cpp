@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <map>
 #include <opencv2/core.hpp>
 #include <random>
 #include <set>
@@ -129,6 +130,20 @@ class FixedDetector : public LoopDetector {
 
  private:
   KeyFrameId at_, candidate_;
+};
+
+/// Returns the same candidates, in order, for one keyframe.
+class ListDetector : public LoopDetector {
+ public:
+  ListDetector(KeyFrameId at, std::vector<KeyFrameId> candidates)
+      : at_(at), candidates_(std::move(candidates)) {}
+  std::vector<KeyFrameId> detect(const Map&, KeyFrameId kf) override {
+    return kf == at_ ? candidates_ : std::vector<KeyFrameId>{};
+  }
+
+ private:
+  KeyFrameId at_;
+  std::vector<KeyFrameId> candidates_;
 };
 
 double rmsError(const Map& map, int n) {
@@ -382,6 +397,112 @@ TEST_F(LoopCloserTest, LoopBetweenSegmentsStillHasACorrectionBound) {
   EXPECT_EQ(map_.numSegments(), 2);
 }
 
+// The true revisit (keyframe 0) and its look-alike 120 deg on (keyframe 12) both pass every
+// check when the correction bound is wide (100% of the way, any rotation); they put the
+// keyframe 3.5 m and 120 deg apart, so nothing says which one is true: neither is closed.
+// Two candidates of the same place (keyframes 0 and 1) agree and the loop closes.
+TEST_F(LoopCloserTest, CandidatesPuttingTheKeyframeInTwoPlacesAreAmbiguous) {
+  build();
+  SlamParams params;
+  params.loop.max_correction_ratio = 1.0;
+  params.loop.max_correction_deg = 180.0;
+  LoopCloser lc(map_, params, ring_.K, std::vector<double>(8, 1.0),
+                std::make_shared<ListDetector>(last_, std::vector<KeyFrameId>{12, 0}));
+  const SE3 before = map_.keyFrame(last_)->T_cam_world;
+  EXPECT_FALSE(lc.process(last_));
+  LoopStats st = lc.stats();
+  EXPECT_EQ(st.accepted, 0);
+  EXPECT_EQ(st.rejected_ambiguous, 2);
+  ASSERT_EQ(st.ambiguous.size(), 2u);
+  // The two would have moved the keyframe by ~0.5 m (the lap's drift) and ~3.5 m.
+  const double c0 = st.ambiguous[0].correction_m, c1 = st.ambiguous[1].correction_m;
+  EXPECT_GT(std::max(c0, c1), 3.0);
+  EXPECT_LT(std::min(c0, c1), 1.0);
+  EXPECT_LT((map_.keyFrame(last_)->T_cam_world.translation() - before.translation()).norm(), 1e-12);
+  LoopCloser agree(map_, params, ring_.K, std::vector<double>(8, 1.0),
+                   std::make_shared<ListDetector>(last_, std::vector<KeyFrameId>{0, 1}));
+  EXPECT_TRUE(agree.process(last_));
+  st = agree.stats();
+  EXPECT_EQ(st.rejected_ambiguous, 0);
+  ASSERT_EQ(st.loops.size(), 1u);
+  EXPECT_EQ(st.loops[0].candidate, 0);
+}
+
+/// Candidates per keyframe.
+class MapDetector : public LoopDetector {
+ public:
+  explicit MapDetector(std::map<KeyFrameId, std::vector<KeyFrameId>> c) : c_(std::move(c)) {}
+  std::vector<KeyFrameId> detect(const Map&, KeyFrameId kf) override {
+    auto it = c_.find(kf);
+    return it == c_.end() ? std::vector<KeyFrameId>{} : it->second;
+  }
+
+ private:
+  std::map<KeyFrameId, std::vector<KeyFrameId>> c_;
+};
+
+// Segment 1 (from keyframe 20, 40 deg off) comes back at keyframe 36 (keyframe 0's place) and
+// keyframe 37 (keyframe 1's place, 0.35 m on). With merge confirmation the first merge waits;
+// the second, asking for the same correction of the segment, closes it. A second candidate
+// that is the look-alike 120 deg on (keyframe 13 for keyframe 37) asks for another correction
+// and does not confirm it.
+class MergeConfirmTest : public LoopCloserTest {
+ protected:
+  void buildWithOneMore() {
+    const SE3 jump(SO3::exp(Eigen::Vector3d(0, 0, 40.0 * kPi / 180.0)), Eigen::Vector3d::Zero());
+    build(20, jump);
+    std::vector<PointId> lm_point(ring_.landmarks.size(), kNoId);
+    const KeyFrame* prev = map_.keyFrame(last_);
+    for (size_t f = 0; f < prev->points.size(); ++f)
+      if (prev->points[f] != kNoId) {
+        // Features of keyframe 36 are in landmark order of what it sees; find each landmark.
+      }
+    std::vector<PointId> none(ring_.landmarks.size(), kNoId);
+    const KeyFrameId k37 = ring_.addKeyFrame(map_, kLap + 1, &none, false, jump);
+    map_.keyFrame(k37)->segment = 1;
+    map_.keyFrame(k37)->parent = last_;
+  }
+  LoopCloser closerFor(std::map<KeyFrameId, std::vector<KeyFrameId>> c, double confirm_m) {
+    SlamParams params;
+    params.loop.merge_confirm_m = confirm_m;
+    params.loop.cooldown_keyframes = 0;
+    params.loop.max_correction_ratio = 1.0;  // the look-alike passes the bound
+    params.loop.max_correction_deg = 180.0;
+    return LoopCloser(map_, params, ring_.K, std::vector<double>(8, 1.0),
+                      std::make_shared<MapDetector>(std::move(c)));
+  }
+};
+
+TEST_F(MergeConfirmTest, AMergeIsClosedOnceASecondCandidateConfirmsIt) {
+  buildWithOneMore();
+  LoopCloser lc = closerFor({{kLap, {0}}, {kLap + 1, {1}}}, 0.3);
+  EXPECT_FALSE(lc.process(kLap));
+  LoopStats st = lc.stats();
+  EXPECT_EQ(st.rejected_unconfirmed, 1);
+  EXPECT_EQ(map_.numSegments(), 2);
+  EXPECT_TRUE(lc.process(kLap + 1));
+  st = lc.stats();
+  EXPECT_EQ(st.accepted, 1);
+  EXPECT_EQ(st.segments_merged, 1);
+  EXPECT_EQ(map_.numSegments(), 1);
+  EXPECT_LT((map_.keyFrame(kLap + 1)->centre() - Ring::truePose(kLap + 1).translation()).norm(),
+            0.05);
+}
+
+TEST_F(MergeConfirmTest, ALookAlikeDoesNotConfirmAMerge) {
+  buildWithOneMore();
+  LoopCloser lc = closerFor({{kLap, {0}}, {kLap + 1, {13}}}, 0.3);
+  EXPECT_FALSE(lc.process(kLap));
+  EXPECT_FALSE(lc.process(kLap + 1));
+  const LoopStats st = lc.stats();
+  EXPECT_EQ(st.accepted, 0);
+  EXPECT_EQ(st.rejected_unconfirmed, 2);
+  EXPECT_EQ(map_.numSegments(), 2);
+  // Without confirmation the first merge closes at once.
+  LoopCloser off = closerFor({{kLap, {0}}}, 0.0);
+  EXPECT_TRUE(off.process(kLap));
+}
+
 TEST(LoopCloserParamsTest, InvalidParamsAreNamed) {
   LoopCloserParams p;
   EXPECT_TRUE(p.validate().empty());
@@ -396,6 +517,12 @@ TEST(LoopCloserParamsTest, InvalidParamsAreNamed) {
   p = LoopCloserParams{};
   p.min_turn_deg = -1;
   EXPECT_NE(p.validate().find("min_turn_deg"), std::string::npos);
+  p = LoopCloserParams{};
+  p.ambiguity_m = -1;
+  EXPECT_NE(p.validate().find("ambiguity_m"), std::string::npos);
+  p = LoopCloserParams{};
+  p.merge_confirm_m = -1;
+  EXPECT_NE(p.validate().find("merge_confirm_m"), std::string::npos);
 }
 
 }  // namespace

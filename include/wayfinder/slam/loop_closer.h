@@ -57,16 +57,20 @@ struct LoopEvent {
 /// Counters of loop closing.
 struct LoopStats {
   int keyframes_checked = 0;
-  int candidates = 0;               ///< consistent candidates from the detector
-  int rejected_geometry = 0;        ///< too few matches or inliers
-  int rejected_correction = 0;      ///< geometry held but the correction was implausibly large
-  int rejected_no_loop = 0;         ///< geometry held but the path was too short to be a loop
-  int accepted = 0;                 ///< loops closed
-  int segments_merged = 0;          ///< of them, loops between two map segments
-  std::vector<LoopEvent> loops;     ///< in order
-  std::vector<LoopEvent> refused;   ///< verified candidates the correction check refused
-  std::vector<LoopEvent> no_loops;  ///< verified candidates too close along the path
-  std::vector<double> detect_ms;    ///< per keyframe checked, wall clock
+  int candidates = 0;                  ///< consistent candidates from the detector
+  int rejected_geometry = 0;           ///< too few matches or inliers
+  int rejected_correction = 0;         ///< geometry held but the correction was implausibly large
+  int rejected_no_loop = 0;            ///< geometry held but the path was too short to be a loop
+  int rejected_ambiguous = 0;          ///< passed every check, but so did a candidate elsewhere
+  int accepted = 0;                    ///< loops closed
+  int segments_merged = 0;             ///< of them, loops between two map segments
+  std::vector<LoopEvent> loops;        ///< in order
+  std::vector<LoopEvent> refused;      ///< verified candidates the correction check refused
+  std::vector<LoopEvent> no_loops;     ///< verified candidates too close along the path
+  std::vector<LoopEvent> ambiguous;    ///< passing candidates refused as ambiguous
+  int rejected_unconfirmed = 0;        ///< merges of two segments waiting for a confirmation
+  std::vector<LoopEvent> unconfirmed;  ///< those candidates
+  std::vector<double> detect_ms;       ///< per keyframe checked, wall clock
 };
 
 /// Closes loops in the map. Thread-safety: process() runs on one thread (the local mapper's,
@@ -117,6 +121,14 @@ class LoopCloser {
   std::vector<LoopEdge> loop_edges_;  ///< closed loops, kept in later pose graphs
   /// Keyframes that started a segment: their parent link is a predicted motion (weak).
   std::set<KeyFrameId> predicted_links_;
+  /// Merges of two segments seen once (merge_confirm_m): the correction of the keyframe's
+  /// segment they asked for.
+  struct PendingMerge {
+    int segment_a, segment_b;
+    KeyFrameId keyframe;
+    SE3 correction;  ///< old world -> new world at the keyframe
+  };
+  std::vector<PendingMerge> pending_merges_;
   KeyFrameId last_loop_kf_ = -1000000;
   mutable std::mutex stats_mutex_;
   LoopStats stats_;

@@ -35,6 +35,18 @@ struct LoopCloserParams {
   /// trajectory between the two keyframes must reach this, deg. Tracking that slipped back
   /// by one door of a repeated corridor moves the estimate back without turning it (0: off).
   double min_turn_deg = 90.0;
+  /// Ambiguity: when two candidates (of one map segment) pass every check at one keyframe
+  /// but put it more than ambiguity_m or ambiguity_deg apart, they are look-alikes of each
+  /// other and neither is closed (0 m: off; the first passing candidate is closed).
+  double ambiguity_m = 1.0;
+  double ambiguity_deg = 10.0;
+  /// A loop between two map segments is closed only once confirmed: an earlier candidate
+  /// between the same segments, from a keyframe at least merge_confirm_m back along the
+  /// trajectory, asked for the same correction (within merge_agree_m at the keyframe and
+  /// merge_agree_deg). 0: off (the first passing merge is closed).
+  double merge_confirm_m = 0.0;
+  double merge_agree_m = 0.3;
+  double merge_agree_deg = 3.0;
   int essential_min_weight = 100;  ///< covisibility edges kept in the pose graph (points)
   double loop_edge_weight = 10.0;  ///< information of a loop edge relative to odometry
   /// Between two map segments (slam/map.h) the newer one's pose is a prediction across the
