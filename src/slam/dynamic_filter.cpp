@@ -871,20 +871,22 @@ TruthMaskFilter::TruthMaskFilter(const io::TumDataset& ds, int dilate_px) : dila
 }
 
 cv::Mat TruthMaskFilter::dynamicMask(const FrameInput& input) {
+  if (has_last_ && last_t_ == input.t_ns) return last_mask_;  // flagDynamic follows: read once
   const auto it = paths_.find(input.t_ns);
   if (it == paths_.end()) throw IoError("truth masks: no frame at this time in the dataset");
   const cv::Mat ids = cv::imread(it->second, cv::IMREAD_UNCHANGED);
   if (ids.empty()) throw IoError("truth masks: cannot read " + it->second);
   cv::Mat grey = ids;
   if (ids.channels() > 1) cv::extractChannel(ids, grey, 0);
-  FrameInput in;
-  in.dynamic_mask = grey > 0;
+  cv::Mat mask = grey > 0;
   if (dilate_px_ > 0) {
     const int k = 2 * dilate_px_ + 1;
-    cv::dilate(in.dynamic_mask, in.dynamic_mask,
-               cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(k, k)));
+    cv::dilate(mask, mask, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(k, k)));
   }
-  return in.dynamic_mask;
+  last_mask_ = mask;
+  last_t_ = input.t_ns;
+  has_last_ = true;
+  return mask;
 }
 
 void TruthMaskFilter::flagDynamic(const FrameInput& input, vision::Features* features) {

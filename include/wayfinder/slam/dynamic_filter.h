@@ -211,13 +211,17 @@ class TruthMaskFilter : public FeatureFilter {
  public:
   /// Throws InputError when the dataset has no masks/ folder.
   explicit TruthMaskFilter(const io::TumDataset& dataset, int dilate_px = 0);
-  /// The frame's person mask (255 = person). Throws IoError when it is missing or unreadable.
+  /// The frame's person mask (255 = person), read once per frame (flagDynamic reuses it).
+  /// Throws IoError when it is missing or unreadable.
   cv::Mat dynamicMask(const FrameInput& input) override;
   void flagDynamic(const FrameInput& input, vision::Features* features) override;
 
  private:
   std::unordered_map<TimeNs, std::string> paths_;
   int dilate_px_ = 0;
+  cv::Mat last_mask_;  ///< of the last frame read (dynamicMask then flagDynamic read it once)
+  TimeNs last_t_ = 0;
+  bool has_last_ = false;
 };
 
 /// Builds the filter for a mode; nullptr for kOff.
