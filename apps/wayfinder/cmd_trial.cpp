@@ -23,10 +23,11 @@ namespace {
 
 struct TrialArgs {
   std::string building = "office", from, to, localize = "slam", trace, map, obstacles = "off";
-  std::string wall_scan = "on", lost_pose = "hold", gyro = "on";
+  std::string wall_scan = "on", lost_pose = "hold", gyro = "on", lanes = "off", return_veers = "on";
   int people = 5, n = 20, sign_every = 2, slam_restart_after = 3;
   uint64_t seed = 1;
-  double fps = 10, max_time = 0, min_m = 8, max_m = 30, veer = 6, speed = 1.0;
+  double fps = 10, max_time = 0, min_m = 8, max_m = 30, veer = 6, speed = 1.0, lane_lead = 0.8,
+         lane_length = 2.5, obstacle_memory = 0;
   bool json = false, ignore = false, no_events = false;
 };
 
@@ -53,6 +54,14 @@ ws::TrialParams params(const TrialArgs& a) {
   p.predict_lost = a.lost_pose == "predict";
   if (a.gyro != "on" && a.gyro != "off") throw wayfinder::InputError("--gyro must be on or off");
   p.gyro = a.gyro == "on";
+  if (a.lanes != "on" && a.lanes != "off") throw wayfinder::InputError("--lanes must be on or off");
+  p.obstacles.plan_lanes = a.lanes == "on";
+  p.obstacles.lane_lead_m = a.lane_lead;
+  p.obstacles.pipeline.planner.lane_length_m = a.lane_length;
+  p.obstacles.plan_memory_s = a.obstacle_memory;
+  if (a.return_veers != "on" && a.return_veers != "off")
+    throw wayfinder::InputError("--return-veers must be on or off");
+  p.obstacles.veer_back_to_route = a.return_veers == "on";
   return p;
 }
 
@@ -228,6 +237,22 @@ void common(CLI::App* c, TrialArgs* a) {
   c->add_option("--obstacles", a->obstacles,
                 "on: a chest depth camera -> obstacle pipeline -> hazard warnings and "
                 "stop/veer cues (issue 9); off: none")
+      ->capture_default_str();
+  c->add_option("--lanes", a->lanes,
+                "with --obstacles on: on = keep to a free lane parallel to the heading (\"Keep "
+                "left/right\"), planned --lane-lead m ahead; off = the heading scan alone (veers)")
+      ->capture_default_str();
+  c->add_option("--lane-lead", a->lane_lead, "lanes planned from this far ahead, m")
+      ->capture_default_str();
+  c->add_option("--lane-length", a->lane_length, "a lane must be free this far, m")
+      ->capture_default_str();
+  c->add_option("--return-veers", a->return_veers,
+                "with --obstacles on: on = veer cues also to turn back toward the route when "
+                "straight on is free; off = only to get round something")
+      ->capture_default_str();
+  c->add_option("--obstacle-memory", a->obstacle_memory,
+                "obstacles seen in the last this many seconds still block the plan once out of "
+                "view (0: off)")
       ->capture_default_str();
 }
 

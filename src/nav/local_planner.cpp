@@ -23,6 +23,10 @@ const char* localCueName(LocalCue cue) {
       return "veer_right";
     case LocalCue::kStop:
       return "stop";
+    case LocalCue::kKeepLeft:
+      return "keep_left";
+    case LocalCue::kKeepRight:
+      return "keep_right";
   }
   return "unknown";
 }
@@ -39,6 +43,9 @@ std::string LocalPlannerParams::validate() const {
   if (max_subgoals < 1) return "max_subgoals must be >= 1";
   if (!(scan_length_m > 0 && scan_max_deg >= 0 && scan_step_deg > 0 && scan_side_deg >= 0))
     return "bad heading scan";
+  if (!(lane_lead_m >= 0 && lane_length_m > 0 && lane_step_m > 0 && lane_max_shift_m >= 0 &&
+        lane_angle_deg > 0 && lane_angle_deg < 90))
+    return "bad lanes (lane_angle_deg in (0, 90), lengths > 0)";
   return {};
 }
 
@@ -178,6 +185,10 @@ LocalPlan LocalPlanner::plan(const PolarHeightMap& map, double goal_bearing_deg,
       }
     }
   }
+  // Lane mode: the extra points (remembered obstacles beside the user) block the lanes only;
+  // the heading scan and the rest plan on what is seen now.
+  const bool lanes_only = p.scan_first && p.scan_lanes && !extra_blocked.empty();
+  cv::Mat seen_hard = lanes_only ? hard.clone() : cv::Mat();
   for (const auto& q : extra_blocked) {
     int i, j;
     im.toCell(q, &i, &j);  // (its bounds are the last grid's: check against this one)
@@ -206,6 +217,12 @@ LocalPlan LocalPlanner::plan(const PolarHeightMap& map, double goal_bearing_deg,
   const int k = 2 * static_cast<int>(std::ceil(p.user_radius_m / im.res)) + 1;
   if (k > 1) cv::dilate(hard, hard, cv::getStructuringElement(cv::MORPH_ELLIPSE, {k, k}));
   im.blocked = hard | soft;
+  cv::Mat lane_blocked = im.blocked;  // the lanes' grid: with the extra points
+  if (lanes_only) {
+    if (k > 1)
+      cv::dilate(seen_hard, seen_hard, cv::getStructuringElement(cv::MORPH_ELLIPSE, {k, k}));
+    im.blocked = seen_hard | soft;
+  }
 
   out.frontiers = frontiers(map);
   const Eigen::Vector2d start(0, 0);
@@ -230,6 +247,52 @@ LocalPlan LocalPlanner::plan(const PolarHeightMap& map, double goal_bearing_deg,
     }
     return true;
   };
+  if (p.scan_first && p.scan_lanes) {
+    // Lanes parallel to the heading, from where the user will be when a cue takes effect.
+    const Eigen::Vector2d o(0.0, p.lane_lead_m);
+    const double run = 1.0 / std::tan(p.lane_angle_deg * M_PI / 180.0);  // forward per sideways
+    auto laneFree = [&](double s) {
+      const Eigen::Vector2d a = o + Eigen::Vector2d(s, std::abs(s) * run);
+      auto laneSegmentFree = [&](const Eigen::Vector2d& u, const Eigen::Vector2d& v) {
+        const int m = std::max(1, static_cast<int>(std::ceil((v - u).norm() / (0.5 * im.res))));
+        for (int q = 0; q <= m; ++q) {
+          int i, j;
+          if (!im.toCell(u + (v - u) * (double(q) / m), &i, &j) ||
+              lane_blocked.at<uint8_t>(j, i) != 0)
+            return false;
+        }
+        return true;
+      };
+      return laneSegmentFree(o, a) && laneSegmentFree(a, a + Eigen::Vector2d(0.0, p.lane_length_m));
+    };
+    const double route_side = goal_bearing_deg >= 0 ? 1.0 : -1.0;  // + = right
+    const int n = static_cast<int>(std::floor(p.lane_max_shift_m / p.lane_step_m + 1e-9));
+    std::optional<double> shift;
+    for (int k = 0; k <= n && !shift; ++k)
+      for (const double side : {route_side, -route_side}) {
+        const double s = k * p.lane_step_m * side;
+        if (laneFree(s)) {
+          shift = s;
+          break;
+        }
+        if (k == 0) break;
+      }
+    if (shift) {
+      out.found = true;
+      out.replanned = true;
+      out.lane_shift_m = *shift;
+      out.straight_free = *shift == 0.0;
+      const Eigen::Vector2d a = o + Eigen::Vector2d(*shift, std::abs(*shift) * run);
+      out.path = {start, o, a, a + Eigen::Vector2d(0.0, p.lane_length_m)};
+      out.subgoal = out.path.back();
+      out.heading_deg = *shift == 0.0 ? 0.0 : (*shift > 0 ? 1.0 : -1.0) * p.lane_angle_deg;
+      out.cue = *shift == 0.0 ? LocalCue::kStraight
+                : *shift > 0  ? LocalCue::kKeepRight
+                              : LocalCue::kKeepLeft;
+      im.last = out;
+      return out;
+    }
+  }
   if (p.scan_first) {
     // Cost: the turn away from the route's direction, plus scan_side_deg for going round on
     // the other side than last time (no flip-flopping round an obstacle).

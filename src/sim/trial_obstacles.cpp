@@ -18,7 +18,8 @@ constexpr double kDeg = std::numbers::pi / 180.0;
 
 // Stop / veer / go ahead (our planner cues; warnings are the pipeline's texts).
 bool parseCueRank(const std::string& text) {
-  return text == "Stop." || text.rfind("Veer ", 0) == 0 || text == "Go ahead.";
+  return text == "Stop." || text.rfind("Veer ", 0) == 0 || text.rfind("Keep ", 0) == 0 ||
+         text == "Go ahead.";
 }
 
 double wrap(double a) { return std::atan2(std::sin(a), std::cos(a)); }
@@ -37,6 +38,8 @@ nav::ObstacleParams pipelineParams(const TrialObstacleParams& p) {
   o.planner.scan_max_deg = p.plan_scan_max_deg;
   o.planner.steps_block = p.plan_steps_block;
   o.planner.scan_keep_clearance = p.plan_keep_clearance;
+  o.planner.scan_lanes = p.plan_lanes;
+  o.planner.lane_lead_m = p.lane_lead_m;
   o.memory_s = p.plan_memory_s;
   return o;
 }
@@ -55,6 +58,7 @@ std::string TrialObstacleParams::validate() const {
       moving_min_m < 0)
     return "veer_min_deg and the times must be >= 0";
   if (cue_frames < 1) return "cue_frames must be >= 1";
+  if (!(lane_lead_m >= 0) || !(keep_hold_s >= 0)) return "lane_lead_m, keep_hold_s must be >= 0";
   if (auto e = pipeline.validate(); !e.empty()) return "pipeline: " + e;
   return {};
 }
@@ -124,7 +128,10 @@ void ObstacleCues::frame(TimeNs t, const cv::Mat& depth_m, const PinholeCamera& 
     }
     if (!f.plan.found) {
       cue = blocked_near ? nav::LocalCue::kStop : nav::LocalCue::kStraight;
-    } else if (std::abs(f.plan.heading_deg) >= p_.veer_min_deg ||
+    } else if (f.plan.lane_shift_m) {
+      cue = f.plan.cue;  // straight on, or keep left / right to a free lane
+    } else if ((std::abs(f.plan.heading_deg) >= p_.veer_min_deg &&
+                (p_.veer_back_to_route || !f.plan.straight_free)) ||
                (!f.plan.straight_free && std::abs(f.plan.heading_deg) >= p_.veer_blocked_deg)) {
       // Beyond veer_min_deg, or any turn when straight on is not free (a pillar the route
       // line passes too close to): a small one is said as "slightly" (veer lambda).
@@ -134,14 +141,15 @@ void ObstacleCues::frame(TimeNs t, const cv::Mat& depth_m, const PinholeCamera& 
   if (debug_)
     std::fprintf(stderr,
                  "obst t %.1f floor %d found %d heading %.0f goal %.0f subgoal %s frontiers %zu "
-                 "hazards %zu cue %s moving %d at %.2f %.2f mem %zu straight %d\n",
+                 "hazards %zu cue %s moving %d at %.2f %.2f mem %zu straight %d lane %.2f\n",
                  nsToSeconds(t), f.floor.valid, f.plan.found, f.plan.heading_deg, goal_bearing_deg,
                  f.plan.subgoal ? (std::to_string(f.plan.subgoal->x()).substr(0, 5) + "," +
                                    std::to_string(f.plan.subgoal->y()).substr(0, 5))
                                       .c_str()
                                 : "-",
                  f.plan.frontiers.size(), f.hazards.size(), nav::localCueName(cue), moving,
-                 p_now.x(), p_now.y(), f.remembered.size(), f.plan.straight_free);
+                 p_now.x(), p_now.y(), f.remembered.size(), f.plan.straight_free,
+                 f.plan.lane_shift_m.value_or(9.0));
   if (debug_)
     for (const auto& h : f.hazards) {
       Eigen::Vector2d nearest(0, 1e9);
@@ -156,6 +164,22 @@ void ObstacleCues::frame(TimeNs t, const cv::Mat& depth_m, const PinholeCamera& 
   Msg m;
   m.t_ns = t;
   m.rank = 2;
+  // Edging over after "Keep left/right": until the walker faces the way it went before
+  // (it turns out, walks over and turns back: its heading is not the lane's meanwhile),
+  // at least past its reaction, at most keep_hold_s.
+  const Eigen::Vector3d fwd = T_world_cam.rotationMatrix().col(2);
+  const double yaw_now = std::atan2(fwd.y(), fwd.x());
+  const bool keeping =
+      (said_cue_ == nav::LocalCue::kKeepLeft || said_cue_ == nav::LocalCue::kKeepRight) &&
+      since < p_.keep_hold_s && (since < 1.8 || std::abs(wrap(yaw_now - keep_yaw_)) > 10.0 * kDeg);
+  auto keep = [&](bool right) {
+    m.text = right ? "Keep right." : "Keep left.";
+    m.haptic = right ? nav::HapticCode::kRight : nav::HapticCode::kLeft;
+    m.bearing_rad = (right ? -1.0 : 1.0) * p_.pipeline.planner.lane_angle_deg * kDeg;
+    m.interrupt = true;  // it is planned for ~1 s from now: it cannot wait for a remark
+    said_cue_ = right ? nav::LocalCue::kKeepRight : nav::LocalCue::kKeepLeft;
+    keep_yaw_ = yaw_now;
+  };
   auto veer = [&](bool right, double bearing_rad) {
     // Sized to the planned heading: a small one is "slightly" (the walker turns about half).
     const bool slight = std::abs(bearing_rad) < p_.veer_slight_below_deg * kDeg;
@@ -175,6 +199,8 @@ void ObstacleCues::frame(TimeNs t, const cv::Mat& depth_m, const PinholeCamera& 
         m.text = "Go ahead.";
         m.haptic = nav::HapticCode::kStraight;
         said_cue_ = nav::LocalCue::kStraight;
+      } else if (plan_ok && f.plan.lane_shift_m) {
+        keep(*f.plan.lane_shift_m > 0);
       } else if (plan_ok) {
         veer(f.plan.heading_deg > 0, -f.plan.heading_deg * kDeg);
       } else {
@@ -188,7 +214,11 @@ void ObstacleCues::frame(TimeNs t, const cv::Mat& depth_m, const PinholeCamera& 
         veer(right, (right ? -30.0 : 30.0) * kDeg);
         ++blocked_tries_;
       }
-      stopped_ = false;
+      // The way on ranks with "Stop" (above step warnings, which repeat while the walker
+      // stands at a step: a "Go ahead" outranked by them went stale and the walker stood
+      // for good); the stop is over only once it has been said (released()), until then it
+      // is offered again every stop_wait_s.
+      m.rank = 4;
       said_t_ = t;
       queue(std::move(m));
     }
@@ -202,6 +232,14 @@ void ObstacleCues::frame(TimeNs t, const cv::Mat& depth_m, const PinholeCamera& 
       said_cue_ = cue;
       said_t_ = t;
       queue(std::move(m));
+    } else if (keeping) {
+      // edging over to the lane asked for: its heading is not the lane's yet
+    } else if (cue == nav::LocalCue::kKeepLeft || cue == nav::LocalCue::kKeepRight) {
+      if (since >= p_.cue_gap_s) {
+        keep(cue == nav::LocalCue::kKeepRight);
+        said_t_ = t;
+        queue(std::move(m));
+      }
     } else if (cue != nav::LocalCue::kStraight &&
                (since >= p_.veer_repeat_s || (cue != said_cue_ && since >= p_.cue_gap_s))) {
       veer(cue == nav::LocalCue::kVeerRight, -f.plan.heading_deg * kDeg);
@@ -235,7 +273,8 @@ void ObstacleCues::frame(TimeNs t, const cv::Mat& depth_m, const PinholeCamera& 
 void ObstacleCues::released(const nav::GuidanceEvent& e) {
   if (e.kind != nav::EventKind::kHazard) return;
   const bool cue = parseCueRank(e.text);
-  if (cue) said_t_ = std::max(said_t_, e.t_ns);  // cue gaps count from when it is said
+  if (cue) said_t_ = std::max(said_t_, e.t_ns);    // cue gaps count from when it is said
+  if (cue && e.text != "Stop.") stopped_ = false;  // the way on after a stop was said
   if (awaiting_ && awaiting_->text == e.text) {
     (awaiting_->rank == 1 || awaiting_->rank == 3 ? warnings_said_ : cues_said_)++;
     awaiting_.reset();

@@ -112,9 +112,9 @@ void InstructionFollower::act(const nav::GuidanceEvent& e) {
   if (e.kind == K::kHazard) {  // obstacle and step cues: sim/walker_hazards.cpp
     if (!p_.react_to_hazards) return;
     const bool was_holding = hazard_.holding();
-    if (const auto yaw = hazard_.act(e, pose_.yaw, path_m_, rng_)) {
+    if (const auto yaw = hazard_.act(e, pose_.yaw, path_m_, rng_, pose_.p, desired_yaw_)) {
       desired_yaw_ = *yaw;
-      veer_ = 0;
+      if (!hazard_.keeping()) veer_ = 0;  // a veer is a fresh aim; edging sideways is not
     }
     walking_ = !hazard_.holding() && (walking_ || was_holding);
     if (hazard_.holding()) v_ = 0;
@@ -126,6 +126,7 @@ void InstructionFollower::act(const nav::GuidanceEvent& e) {
   walking_ = true;  // any instruction sets the walker going (and ends a hazard stop)
   hazard_.resume();
   if (const auto turn = spokenTurn(e)) {
+    hazard_.cancelKeep();  // a turn replaces a sideways shift under way
     std::normal_distribution<double> N(0, 1);
     const double sign = *turn >= 0 ? 1.0 : -1.0;
     // Turns are made relative to where the body faces now; a small correction ("bear
@@ -203,6 +204,7 @@ void InstructionFollower::step(double t_s, double dt_s) {
     if (dmin > 1.5) touching_[i] = 0;
   }
   if (!walking_ || stopped_ || dt_s <= 0) return;
+  if (const auto yaw = hazard_.keepDone(pose_.p, rng_)) desired_yaw_ = *yaw;  // edged sideways
 
   // Ornstein-Uhlenbeck veer and speed wobble.
   std::normal_distribution<double> N(0, 1);

@@ -19,6 +19,9 @@ std::string HazardReactionParams::validate() const {
     return "slight_deg must be in [0, 90]";
   if (!(warned_speed_mps > 0) || !(careful_speed_mps > 0)) return "speeds must be > 0";
   if (warned_for_m < 0 || careful_for_m < 0) return "distances must be >= 0";
+  if (!(keep_shift_m > 0) || keep_shift_sd_m < 0 || !(keep_angle_deg > 0 && keep_angle_deg < 90) ||
+      keep_angle_sd_deg < 0 || keep_return_sd_deg < 0)
+    return "keep_shift_m must be > 0, keep_angle_deg in (0, 90), spreads >= 0";
   return {};
 }
 
@@ -32,6 +35,8 @@ HazardCue parseHazardCue(const std::string& text, bool* slight) {
   if (startsWith(t, "go ahead")) return HazardCue::kGoAhead;
   if (startsWith(t, "veer left")) return HazardCue::kVeerLeft;
   if (startsWith(t, "veer right")) return HazardCue::kVeerRight;
+  if (startsWith(t, "keep left")) return HazardCue::kKeepLeft;
+  if (startsWith(t, "keep right")) return HazardCue::kKeepRight;
   if (startsWith(t, "step")) return HazardCue::kStep;
   if (startsWith(t, "obstacle") || startsWith(t, "person")) return HazardCue::kObstacle;
   return HazardCue::kNone;
@@ -39,7 +44,30 @@ HazardCue parseHazardCue(const std::string& text, bool* slight) {
 
 std::optional<double> HazardReaction::act(const nav::GuidanceEvent& event, double yaw,
                                           double walked_m, std::mt19937_64& rng) {
-  switch (parseHazardCue(event.text)) {
+  return act(event, yaw, walked_m, rng, Eigen::Vector2d::Zero(), yaw);
+}
+
+std::optional<double> HazardReaction::act(const nav::GuidanceEvent& event, double yaw,
+                                          double walked_m, std::mt19937_64& rng,
+                                          const Eigen::Vector2d& p, double intended_yaw) {
+  const HazardCue c = parseHazardCue(event.text);
+  if (c != HazardCue::kObstacle && c != HazardCue::kStep && c != HazardCue::kNone) keep_.reset();
+  switch (c) {
+    case HazardCue::kKeepLeft:
+    case HazardCue::kKeepRight: {
+      holding_ = false;
+      ++keeps_;
+      const double sign = c == HazardCue::kKeepLeft ? 1.0 : -1.0;  // yaw is CCW: left +
+      std::normal_distribution<double> N(0, 1);
+      Keep k;
+      k.origin = p;
+      k.base_yaw = intended_yaw;
+      k.side = sign * Eigen::Vector2d(-std::sin(intended_yaw), std::cos(intended_yaw));
+      k.target_m = std::max(0.15, p_.keep_shift_m + p_.keep_shift_sd_m * N(rng));
+      keep_ = k;
+      const double deg = std::clamp(p_.keep_angle_deg + p_.keep_angle_sd_deg * N(rng), 10.0, 60.0);
+      return wrap(intended_yaw + sign * deg * std::numbers::pi / 180.0);
+    }
     case HazardCue::kStop:
       holding_ = true;
       ++stops_;
@@ -70,6 +98,19 @@ std::optional<double> HazardReaction::act(const nav::GuidanceEvent& event, doubl
       return std::nullopt;
   }
   return std::nullopt;
+}
+
+std::optional<double> HazardReaction::keepDone(const Eigen::Vector2d& p, std::mt19937_64& rng) {
+  if (!keep_) return std::nullopt;
+  const Eigen::Vector2d d = p - keep_->origin;
+  const double sideways = d.dot(keep_->side);
+  const double along2 = d.squaredNorm() - sideways * sideways;
+  if (sideways < keep_->target_m && along2 < 9.0) return std::nullopt;
+  std::normal_distribution<double> N(0, 1);
+  const double yaw =
+      wrap(keep_->base_yaw + p_.keep_return_sd_deg * std::numbers::pi / 180.0 * N(rng));
+  keep_.reset();
+  return yaw;
 }
 
 double HazardReaction::speedCap(double walked_m) const {

@@ -129,5 +129,50 @@ TEST(LocalPlanner, KeepClearanceLeadsAwayFromAnObstacleBeside) {
   EXPECT_NEAR(free.heading_deg, 30.0, 1e-9);
 }
 
+// Lane mode (trials): a pillar whose edge is 0.2 m right of the walker's line, 2.5 m ahead.
+// The heading scan asks for a turn toward where the route lies (or none); lanes ask for a
+// small shift to the left, planned from where the walker will be in ~1 s, whose lane
+// clears the pillar by the clearance, and say nothing once the line is clear.
+TEST(LocalPlanner, LanesShiftAwayFromAPillarNearTheLine) {
+  test::Scene s;
+  s.pitch_down_deg = 25;
+  s.cylinders.push_back({{0.45, 2.5}, 0.25, 0.0, 2.5});  // edge at x = 0.2
+  const PolarHeightMap map = mapOf(s);
+  LocalPlannerParams p;
+  p.scan_first = true;
+  p.unknown_is_free = true;
+  p.user_radius_m = 0.4;
+  p.blind_range_m = 1.5;
+  p.scan_lanes = true;
+  LocalPlanner lanes(p);
+  const LocalPlan plan = lanes.plan(map, 10.0);  // the route a little to the right
+  ASSERT_TRUE(plan.found);
+  ASSERT_TRUE(plan.lane_shift_m);
+  EXPECT_EQ(plan.cue, LocalCue::kKeepLeft);
+  EXPECT_LT(*plan.lane_shift_m, -0.05);
+  EXPECT_GE(*plan.lane_shift_m, -0.6);  // the smallest shift that clears: 0.4 - 0.2 + a cell
+  // The lane (after the shift) passes the pillar's surface at the clearance or more.
+  const double lane_x = *plan.lane_shift_m;
+  EXPECT_GT(std::abs(lane_x - 0.45) - 0.25, p.user_radius_m - p.grid_resolution_m);
+  // The pillar well off the line (edge 0.6 m right): straight on, no cue, though the route
+  // lies 10 deg to the right.
+  test::Scene far = s;
+  far.cylinders[0].centre.x() = 0.85;
+  LocalPlanner lanes2(p);
+  const LocalPlan clear = lanes2.plan(mapOf(far), 10.0);
+  ASSERT_TRUE(clear.lane_shift_m);
+  EXPECT_EQ(*clear.lane_shift_m, 0.0);
+  EXPECT_EQ(clear.cue, LocalCue::kStraight);
+  // A wall across the way: no lane is free, the heading scan decides (not a keep cue).
+  test::Scene wall = s;
+  wall.cylinders.clear();
+  wall.boxes.push_back({{-6, 2.5, 0}, {6, 2.8, 2.5}});
+  LocalPlanner lanes3(p);
+  const LocalPlan blocked = lanes3.plan(mapOf(wall), 0.0);
+  EXPECT_FALSE(blocked.lane_shift_m);
+  EXPECT_NE(blocked.cue, LocalCue::kKeepLeft);
+  EXPECT_NE(blocked.cue, LocalCue::kKeepRight);
+}
+
 }  // namespace
 }  // namespace wayfinder::nav

@@ -84,6 +84,44 @@ TEST(WalkerHazards, ParsesCuesFromWords) {
   EXPECT_EQ(ws::parseHazardCue("Obstacle ahead, 1.5 metres"), ws::HazardCue::kObstacle);
   EXPECT_EQ(ws::parseHazardCue("Person ahead, slightly right, 2 metres"), ws::HazardCue::kObstacle);
   EXPECT_EQ(ws::parseHazardCue("Turn left now."), ws::HazardCue::kNone);
+  EXPECT_EQ(ws::parseHazardCue("Keep left."), ws::HazardCue::kKeepLeft);
+  EXPECT_EQ(ws::parseHazardCue("Keep right."), ws::HazardCue::kKeepRight);
+}
+
+// "Keep left": the walker edges left at about 30 deg while walking east (yaw 0) and, once it
+// has moved its 0.5 +- 0.15 m sideways, turns back to where it was going (not exactly).
+TEST(WalkerHazards, KeepLeftEdgesSidewaysThenWalksOnAsBefore) {
+  ws::HazardReaction r;
+  std::mt19937_64 rng(3);
+  const auto yaw = r.act(hazard("Keep left."), 0.05, 0.0, rng, {0.0, 0.0}, 0.0);
+  ASSERT_TRUE(yaw);
+  EXPECT_GT(*yaw, 10.0 * std::numbers::pi / 180);  // left of the intended 0, not of the body
+  EXPECT_LT(*yaw, 60.0 * std::numbers::pi / 180);
+  EXPECT_TRUE(r.keeping());
+  EXPECT_FALSE(r.keepDone({0.5, 0.1}, rng));   // 0.1 m sideways: not yet
+  EXPECT_FALSE(r.keepDone({0.5, -0.3}, rng));  // the other side does not count
+  Eigen::Vector2d p(0.5, 0.1);
+  std::optional<double> back;
+  for (int i = 0; i < 40 && !back; ++i) back = r.keepDone(p += Eigen::Vector2d(0.1, 0.05), rng);
+  ASSERT_TRUE(back);
+  EXPECT_GT(p.y(), 0.15);
+  EXPECT_LT(p.y(), 1.2);
+  EXPECT_LT(std::abs(*back), 25.0 * std::numbers::pi / 180);  // where it was going, give or take
+  EXPECT_FALSE(r.keeping());
+  EXPECT_EQ(r.keeps(), 1);
+  // A veer or a turn replaces a shift under way.
+  r.act(hazard("Keep right."), 0.0, 0.0, rng, {0.0, 0.0}, 0.0);
+  r.cancelKeep();
+  EXPECT_FALSE(r.keepDone({0.0, -2.0}, rng));
+  // Over many draws the sideways target is 0.5 m on average.
+  double sum = 0;
+  for (int i = 0; i < 200; ++i) {
+    r.act(hazard("Keep right."), 0.0, 0.0, rng, {0.0, 0.0}, 0.0);
+    double y = 0;
+    while (!r.keepDone({0.0, y}, rng)) y -= 0.01;
+    sum += -y;
+  }
+  EXPECT_NEAR(sum / 200, 0.5, 0.05);
 }
 
 TEST(WalkerHazards, StopHoldsVeerTurnsStepSlows) {
@@ -137,6 +175,26 @@ TEST(TrialObstacles, CuesKeepTheWalkerOffAPillarOnTheRoute) {
   EXPECT_LT(with.final_distance_m, 1.5) << nlohmann::json(ws::toJson(with)).dump();
   EXPECT_GE(with.hazard_warnings, 1);
   EXPECT_GE(with.walker_veers + with.walker_stops, 1);
+}
+
+// A stop at the pillar 3 m before a step: the step warnings repeat while the walker stands
+// there. The way on ("Go ahead" / a veer) used to rank below them, went stale in the queue
+// and the walker stood at the pillar for good (this seed: 4.7 m walked in 51 s, failed);
+// now it ranks with "Stop" and is offered again until said.
+TEST(TrialObstacles, TheWayOnAfterAStopIsNotLostBehindStepWarnings) {
+  const wm::FloorPlan plan = pillarCorridor(true, true);
+  ws::TrialParams p;  // as `sim trial --localize gt --obstacles on --people 0 --veer 2 --seed 6`
+  p.from = "west";
+  p.to = "east";
+  p.localize = "gt";
+  p.people = 0;
+  p.seed = 6;
+  p.walker.veer_deg = 2.0;
+  p.obstacles.enabled = true;
+  const ws::TrialResult r = ws::runTrial(plan, p);
+  EXPECT_GE(r.walker_stops, 1) << nlohmann::json(ws::toJson(r)).dump();
+  EXPECT_GT(r.path_m, 7.0) << nlohmann::json(ws::toJson(r)).dump();
+  EXPECT_LT(r.final_distance_m, 1.5) << nlohmann::json(ws::toJson(r)).dump();
 }
 
 TEST(TrialObstacles, StepDownWarnedAndSteppedCarefully) {

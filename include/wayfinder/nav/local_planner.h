@@ -15,8 +15,8 @@
 namespace wayfinder::nav {
 
 /// A cue the guidance engine can turn into speech or vibration.
-enum class LocalCue { kStraight, kVeerLeft, kVeerRight, kStop };
-/// "straight", "veer_left", "veer_right", "stop".
+enum class LocalCue { kStraight, kVeerLeft, kVeerRight, kStop, kKeepLeft, kKeepRight };
+/// "straight", "veer_left", "veer_right", "stop", "keep_left", "keep_right".
 const char* localCueName(LocalCue cue);
 
 /// A cluster of frontier cells.
@@ -37,7 +37,10 @@ struct LocalPlan {
   bool straight_free = false;              ///< scan mode: straight on (0 deg) is free too
   /// The nearest blocked point (map obstacle or extra point, not inflated) within 1.5 m, m
   std::optional<Eigen::Vector2d> nearest_blocked;
-  LocalCue cue = LocalCue::kStop;  ///< straight / veer / stop
+  /// Lane mode (scan_lanes): the sideways shift of the nearest free lane parallel to the
+  /// heading, m (+ = right; 0 = the lane straight on is free); unset when no lane is free.
+  std::optional<double> lane_shift_m;
+  LocalCue cue = LocalCue::kStop;  ///< straight / veer / stop / keep left / keep right
 };
 
 /// Planner settings.
@@ -75,6 +78,20 @@ struct LocalPlannerParams {
   /// obstacle beside them): headings that get no closer to it than now (within one grid
   /// cell) are taken as free, so the plan leads away from it or along it, never into it.
   bool scan_keep_clearance = false;
+  /// Scan mode, lanes first (guidance in trials): the user keeps walking on their heading;
+  /// from where they will be when a cue takes effect (lane_lead_m ahead: reaction ~1 s),
+  /// the lane straight on must be free for lane_length_m. If it is not, the nearest lane
+  /// shifted sideways (every lane_step_m up to lane_max_shift_m, reached at lane_angle_deg
+  /// to the heading, the route's side first on a tie) that is free gives cue keep left /
+  /// keep right; no lane free: the heading scan as without lanes. A free lane straight on
+  /// is "straight" even when the route lies to one side (returning to it is the route
+  /// guidance's job, not an obstacle cue's).
+  bool scan_lanes = false;
+  double lane_lead_m = 0.8;       ///< m
+  double lane_length_m = 2.5;     ///< m
+  double lane_step_m = 0.2;       ///< m
+  double lane_max_shift_m = 0.8;  ///< m
+  double lane_angle_deg = 30.0;   ///< deg
   /// Empty when valid; otherwise what is wrong.
   std::string validate() const;
 };

@@ -50,6 +50,20 @@ struct TrialObstacleParams {
   /// planner.scan_keep_clearance: already closer than plan_clearance_m to something (a
   /// remembered pillar beside the walker): headings that get no closer are the way on
   bool plan_keep_clearance = false;
+  /// planner.scan_lanes: keep to a free lane parallel to the walker's heading, planned from
+  /// where the walker will be when it acts on a cue; a lane shifted sideways is asked for
+  /// with "Keep left/right" (the walker edges over and walks on as before), and a free lane
+  /// straight on gives no cue (not a veer back toward the route line: the route guidance
+  /// brings the walker back to it). Without lanes, the heading scan alone (veer cues).
+  /// Off by default: 15 trials of seed 101 gave 13 collisions against 9 (a keep cue beside
+  /// the low sofa, out of the chest camera's view, edged walkers into it; with 5 people in
+  /// the 3 m corridor no lane was free on most frames; docs/obstacles.md round 7).
+  bool plan_lanes = false;
+  double lane_lead_m = 0.8;  ///< planner.lane_lead_m: ~1 s of walking (reaction delay), m
+  /// After "Keep left/right", no other keep / veer cue until the walker faces the way it
+  /// went before again (it is edging over: its heading is not the lane's), at most this
+  /// long, s
+  double keep_hold_s = 3.0;
   double stop_ahead_m =
       1.3;  ///< "Stop": no way found and an obstacle or person this close ahead, m
   double stop_half_width_m = 0.45;  ///< ... within this of the body's forward line, m
@@ -62,6 +76,11 @@ struct TrialObstacleParams {
   /// No way found after "Stop": veer away from the nearest thing within stop_ahead_m (not
   /// into a pillar beside the walker on the route's side) instead of toward the route
   bool stop_away_from_nearest = false;
+  /// Veer cues also when straight on is free and the plan only turns back toward the route
+  /// (false: only to get round something; the route guidance's heading corrections bring
+  /// the walker back to the route, and a veer back beside a pillar just passed, no longer
+  /// in view, turned walkers into it)
+  bool veer_back_to_route = true;
   double veer_repeat_s = 2.0;    ///< the same veer cue again after this, s
   double cue_gap_s = 1.5;        ///< any two stop/veer cues at least this far apart, s
   double stop_wait_s = 1.5;      ///< after "Stop": "Go ahead" / "Veer ..." this much later, s
@@ -116,6 +135,7 @@ class ObstacleCues {
   nav::LocalCue said_cue_ = nav::LocalCue::kStraight;
   TimeNs said_t_ = 0;
   bool stopped_ = false;
+  double keep_yaw_ = 0;    ///< heading when the last keep cue was queued, rad
   int blocked_tries_ = 0;  ///< way-round cues given without a plan, in a row
   std::deque<std::pair<TimeNs, Eigen::Vector3d>> track_;  ///< recent positions (pose given)
   int warnings_said_ = 0, cues_said_ = 0, frames_ = 0;
