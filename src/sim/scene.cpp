@@ -281,7 +281,7 @@ struct Builder {
       }
       decal(c, n, w, h, zc, stex, 256, 128, 3 * P.decal_offset_m);
       scene->addSign(
-          {d.sign_text, Eigen::Vector3d(c.x(), c.y(), zc), Eigen::Vector3d(n.x(), n.y(), 0)});
+          {d.sign_text, Eigen::Vector3d(c.x(), c.y(), zc), Eigen::Vector3d(n.x(), n.y(), 0), w, h});
     }
   }
 

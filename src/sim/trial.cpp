@@ -6,8 +6,10 @@
 #include <chrono>
 #include <cmath>
 #include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
 #include <numbers>
 #include <random>
+#include <set>
 #include <wayfinder/core/time.h>
 #include <wayfinder/core/error.h>
 #include <wayfinder/nav/plan_localizer.h>
@@ -15,6 +17,7 @@
 #include <wayfinder/sim/camera_path.h>
 #include <wayfinder/sim/sensor.h>
 #include <wayfinder/sim/sequence.h>
+#include <wayfinder/sim/sign_truth.h>
 #include <wayfinder/slam/slam_system.h>
 #include <wayfinder/vision/door_sign.h>
 
@@ -81,6 +84,7 @@ TrialResult runTrial(const map::FloorPlan& plan, const TrialParams& params,
     start.yaw = std::atan2(d.y(), d.x());  // the system assumes the user faces the route
   }
   const bool debug = std::getenv("WF_TRIAL_DEBUG") != nullptr;
+  const char* dump_signs = std::getenv("WF_SIGN_DUMP");
   if (debug)
     for (const auto& w : route.waypoints)
       std::fprintf(stderr, "waypoint %s (%.2f, %.2f)%s\n", w.node_id.c_str(), w.p.x(), w.p.y(),
@@ -140,9 +144,20 @@ TrialResult runTrial(const map::FloorPlan& plan, const TrialParams& params,
   gp.camera_height_m = params.eye_height_m;
   gp.camera_pitch_rad = params.pitch_rad;
   nav::GuideLocalization loc(plan, start, gp);
-  if (use_slam) {
-    slam = std::make_unique<slam::SlamSystem>(slp, cam);
-    reader = std::make_unique<vision::DoorSignReader>();
+  const bool render = use_slam || params.read_signs_gt;
+  if (use_slam) slam = std::make_unique<slam::SlamSystem>(slp, cam);
+  // The plan's numbers: a reading of any other number is no landmark, and a number
+  // becomes one when read confidently or in two of five reading frames (DoorSignVoter).
+  std::set<std::string> known_numbers;
+  for (const auto& fl : plan.floors())
+    for (const auto& d : fl.doors)
+      if (numeric(d.sign_text)) known_numbers.insert(d.sign_text);
+  std::optional<vision::DoorSignVoter> voter;
+  if (render) {
+    vision::DoorSignParams dp;
+    dp.known_numbers = known_numbers;
+    reader = std::make_unique<vision::DoorSignReader>(dp);
+    voter.emplace(known_numbers);
   }
   nav::InstructionEngine engine(route, params.instructions);
   std::optional<ObstacleCues> cues;
@@ -181,15 +196,19 @@ TrialResult runTrial(const map::FloorPlan& plan, const TrialParams& params,
     const nav::PlanPose truth = walker.pose();
     const TimeNs t_ns = secondsToNs(t);
     collisions.update(t, truth.p, walker.hazards().careful(walker.pathLength()));
-    if (use_slam) {
+    slam::FrameInput in;
+    SE3 T_world_cam;
+    const FrameBuffers* fb = nullptr;
+    if (render) {
       const double z = params.eye_height_m + plan.floorOffsetAt(floor, truth.p) + bob(t);
-      const SE3 T_world_cam(lookRotation(truth.yaw, params.pitch_rad, 0.0),
-                            Eigen::Vector3d(truth.p.x(), truth.p.y(), z));
-      const FrameBuffers& fb = world->renderAt(t, T_world_cam);
-      slam::FrameInput in;
+      T_world_cam = SE3(lookRotation(truth.yaw, params.pitch_rad, 0.0),
+                        Eigen::Vector3d(truth.p.x(), truth.p.y(), z));
+      fb = &world->renderAt(t, T_world_cam);
       in.t_ns = t_ns;
-      in.rgb = sensor.colorImage(fb, k, t, Eigen::Vector2d(cam.fx * walker.yawRate(), 0.0));
-      sensor.depthImage(fb, k).convertTo(in.depth_m, CV_32F, 1.0 / sp.depth_noise.depth_scale);
+      in.rgb = sensor.colorImage(*fb, k, t, Eigen::Vector2d(cam.fx * walker.yawRate(), 0.0));
+      sensor.depthImage(*fb, k).convertTo(in.depth_m, CV_32F, 1.0 / sp.depth_noise.depth_scale);
+    }
+    if (use_slam) {
       slam::FrameResult r = slam->process(in);
       lost_in_row = r.tracked ? 0 : lost_in_row + 1;
       if (params.slam_restart_after > 0 && lost_in_row >= params.slam_restart_after) {
@@ -226,16 +245,43 @@ TrialResult runTrial(const map::FloorPlan& plan, const TrialParams& params,
       last_true_yaw = truth.yaw;
       loc.update(t_ns, *last_slam, r.tracked || r.reinit, gyro_dyaw);
       res.scan_points += loc.observeDepth(in.depth_m, cam);
-      if (k % params.sign_every == 0) {
-        for (const auto& rd : reader->read(in.rgb)) {
-          if (rd.text.empty()) continue;
-          loc.observeDoor(rd.text, nav::signInBody(in.depth_m, rd.box, cam));
-          ++res.ocr_reads;
-          bool correct = false;
-          for (auto& sg : signs)
-            if (sg.text == rd.text && (sg.p - truth.p).norm() < 4.0) correct = sg.read = true;
-          res.ocr_wrong += !correct;
+    }
+    if (render && k % params.sign_every == 0) {
+      const double cpu_read0 = threadCpuSeconds();
+      const auto readings = reader->read(in.rgb, &cam);
+      const auto accepted = voter->update(readings);
+      res.ocr_cpu_s += threadCpuSeconds() - cpu_read0;
+      ++res.ocr_frames;
+      const auto in_view = signsInView(world->scene(), T_world_cam, cam, fb->depth, 8.0);
+      for (const auto& rd : accepted) {
+        if (use_slam) loc.observeDoor(rd.text, nav::signInBody(in.depth_m, rd.box, cam));
+        ++res.ocr_reads;
+        // Right: a sign with this number within 4 m, or in view (a far sign read right).
+        bool correct = false;
+        for (auto& sg : signs)
+          if (sg.text == rd.text && (sg.p - truth.p).norm() < 4.0) correct = sg.read = true;
+        for (const auto& v : in_view) correct |= v.text == rd.text;
+        res.ocr_wrong += !correct;
+      }
+      // Ground truth per frame: the number signs in view and what was read on their plates.
+      for (const auto& v : in_view) {
+        if (!numeric(v.text) || v.range_m > 4.0) continue;
+        TrialSignView tv{k, v.text, "", v.range_m, v.angle_deg, v.width_px, v.height_px};
+        for (const auto& rd : readings)
+          if ((rd.box & v.box).area() > 0.3 * std::min(rd.box.area(), v.box.area())) {
+            tv.read = rd.text;
+            break;
+          }
+        if (dump_signs) {  // WF_SIGN_DUMP=dir: the view's crop, for looking at misses
+          const cv::Rect r =
+              (v.box + cv::Size(8, 8) - cv::Point(4, 4)) & cv::Rect(0, 0, in.rgb.cols, in.rgb.rows);
+          char name[160];
+          std::snprintf(name, sizeof(name), "%s/s%llu_f%04d_%s_%s_r%.1f_a%.0f.png", dump_signs,
+                        static_cast<unsigned long long>(params.seed), k, v.text.c_str(),
+                        tv.read.empty() ? "none" : tv.read.c_str(), v.range_m, v.angle_deg);
+          cv::imwrite(name, in.rgb(r));
         }
+        res.sign_views.push_back(std::move(tv));
       }
     }
     for (auto& sg : signs) {

@@ -64,7 +64,7 @@ TEST(DoorSign, ReadsACleanCrop) {
   cv::putText(crop, "412", {30, 60}, cv::FONT_HERSHEY_SIMPLEX, 2.0, cv::Scalar(10), 5);
   const DoorSignReading r = reader.readCrop(crop);
   EXPECT_EQ(r.text, "412");
-  EXPECT_EQ(r.votes, 2);  // the cleaned binary and the grey pass agree
+  EXPECT_GE(r.votes, 2);  // passes on the cleaned binary and the grey crop agree
 }
 
 // Per frame, and per pass: a sign passed is seen at 2, 1.5 and 1 m; it counts as read when
@@ -121,4 +121,31 @@ TEST(DoorSign, NoSignNoReading) {
   bad.min_digits = 5;
   bad.max_digits = 3;
   EXPECT_THROW(DoorSignReader{bad}, InputError);
+}
+
+// A misread number must not become a landmark: unknown numbers are dropped, and a number
+// is accepted only once two of the last five reading frames read it.
+TEST(DoorSignVoter, AcceptsOnlyKnownNumbersReadInTwoRecentFrames) {
+  auto reading = [](const std::string& text) {
+    DoorSignReading r;
+    r.text = text;
+    r.box = cv::Rect(10, 10, 20, 10);
+    return r;
+  };
+  DoorSignVoter voter({"101", "102", "117"});
+  EXPECT_TRUE(voter.update({reading("117")}).empty());               // once: not yet
+  EXPECT_TRUE(voter.update({reading("111"), reading("")}).empty());  // no such door
+  const auto a = voter.update({reading("117"), reading("102")});
+  ASSERT_EQ(a.size(), 1u);  // 117 twice within the window; 102 once
+  EXPECT_EQ(a[0].text, "117");
+  EXPECT_EQ(voter.update({reading("117")}).size(), 1u);  // stays accepted while seen
+  EXPECT_EQ(voter.unknownRejected(), 1);
+  EXPECT_EQ(voter.unconfirmedRejected(), 2);
+  // Five frames without it: the window forgets it.
+  for (int i = 0; i < 5; ++i) EXPECT_TRUE(voter.update({}).empty());
+  EXPECT_TRUE(voter.update({reading("117")}).empty());
+  DoorSignVoteParams bad;
+  bad.min_frames = 3;
+  bad.window_frames = 2;
+  EXPECT_THROW(DoorSignVoter({}, bad), InputError);
 }

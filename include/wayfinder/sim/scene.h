@@ -30,6 +30,8 @@ struct SignPlacement {
   std::string text;
   Eigen::Vector3d centre;  ///< world, m
   Eigen::Vector3d facing;  ///< unit normal of the readable side
+  double width_m = 0.40;   ///< plate width, m
+  double height_m = 0.20;  ///< plate height, m
 };
 
 /// The static geometry and textures of one floor. Immutable after build except that more

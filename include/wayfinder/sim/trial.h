@@ -45,6 +45,9 @@ struct TrialParams {
   double eye_height_m = 1.6;      ///< camera height, m
   double pitch_rad = -0.08;       ///< camera pitch, rad (negative: down)
   bool sensor_noise = true;       ///< depth and colour noise models on
+  /// With localize "gt": still render the walker's frames and read the door signs on them
+  /// (no SLAM): the OCR bench (`wayfinder sim ocr`) and the "signs read" figure at low cost.
+  bool read_signs_gt = false;
   WalkerParams walker;
   nav::InstructionParams instructions;
   nav::GuideLocalizationParams localization;  ///< initialize_at_start set by the trial
@@ -66,6 +69,15 @@ struct TrialParams {
   TrialObstacleParams obstacles;
   /// Empty when valid; otherwise what is wrong.
   std::string validate() const;
+};
+
+/// A number sign in view of a frame the signs were read on (sim/sign_truth.h), and what
+/// the reader made of its plate.
+struct TrialSignView {
+  int frame = 0;
+  std::string text;  ///< printed
+  std::string read;  ///< the reading whose plate box overlaps this sign's; empty: none
+  double range_m = 0, angle_deg = 0, width_px = 0, height_px = 0;
 };
 
 /// A guidance event with the time it was released, s.
@@ -107,10 +119,15 @@ struct TrialResult {
   double loc_max_m = 0;
   double locRmse() const;
   std::optional<double> localized_after_s;
+  /// Readings accepted as landmarks (DoorSignVoter); wrong: no sign with that number within
+  /// 4 m of the walker nor in view.
   int ocr_reads = 0, ocr_wrong = 0;
-  int signs_passed = 0, signs_read = 0;  ///< number signs passed within sign_pass_m; read
-  std::vector<std::string> sign_log;     ///< "305 read at 1.2 m" per passed number sign
-  double cpu_s = 0, wall_s = 0;          ///< cost of the trial
+  int signs_passed = 0, signs_read = 0;   ///< number signs passed within sign_pass_m; read
+  std::vector<std::string> sign_log;      ///< "305 read at 1.2 m" per passed number sign
+  std::vector<TrialSignView> sign_views;  ///< number signs in view within 4 m, frames read
+  int ocr_frames = 0;                     ///< frames the signs were read on
+  double ocr_cpu_s = 0;                   ///< thread CPU of the sign reader, s
+  double cpu_s = 0, wall_s = 0;           ///< cost of the trial
   std::vector<TrialEvent> events;
   /// Per frame: t (s), true x, y, yaw (m, rad), the engine's x, y, yaw and position sigma
   /// (m, rad, m), plan frame.

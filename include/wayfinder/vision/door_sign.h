@@ -1,14 +1,18 @@
 #pragma once
 /// @file Door-number signs: find sign plates in a colour image and read their digits with
-/// Tesseract (digits whitelist; single-word and raw-line page segmentation, voted).
+/// Tesseract (digits whitelist; binary and grey crops, single-word and single-line page
+/// segmentation, voted), and which readings to trust across frames (DoorSignVoter).
 ///
 /// Thread-safety: a DoorSignReader owns one Tesseract engine; use one object per thread.
 
+#include <deque>
 #include <memory>
 #include <opencv2/core/mat.hpp>
 #include <opencv2/core/types.hpp>
+#include <set>
 #include <string>
 #include <vector>
+#include <wayfinder/core/camera.h>
 
 namespace wayfinder::vision {
 
@@ -17,15 +21,31 @@ struct DoorSignParams {
   double min_area_frac = 0.0004;  ///< smallest plate, fraction of the image area
   double max_area_frac = 0.25;    ///< largest plate, fraction of the image area
   double min_aspect = 1.1;        ///< plate width / height, lower bound
-  double max_aspect = 5.0;        ///< plate width / height, upper bound
-  int ocr_height_px = 96;         ///< plates are rectified to this height before OCR, px
-  int min_digits = 2;             ///< a reading needs at least this many digits
-  int max_digits = 4;             ///< ... and at most this many
-  int min_votes = 1;              ///< OCR passes (of 2: single word, raw line) that must agree
-  int min_confidence = 0;         ///< Tesseract word confidence needed, 0..100
-  int max_candidates = 8;         ///< OCR at most this many plates per image
-  std::string tessdata_dir;       ///< empty: Tesseract's default
+  /// A plate whose sides are near vertical (within max_side_tilt_deg: a sign on a wall seen
+  /// by an upright camera) may look this narrow (foreshortened at up to ~80 deg).
+  double min_aspect_upright = 0.2;
+  double max_side_tilt_deg = 20.0;  ///< see min_aspect_upright, deg
+  /// Also take lines of min_digits..max_digits dark characters on a light ground (no
+  /// outline needed) as candidates, at most max_text_lines of them.
+  bool text_lines = true;
+  int max_text_lines = 6;
+  double text_contrast = 15.0;  ///< characters are this much darker than the local mean
+  int min_char_px = 8;          ///< smallest character height for text lines, px
+  double max_aspect = 5.0;      ///< plate width / height, upper bound
+  int ocr_height_px = 96;       ///< plates are rectified to this height before OCR, px
+  int min_digits = 2;           ///< a reading needs at least this many digits
+  int max_digits = 4;           ///< ... and at most this many
+  int min_votes = 1;         ///< OCR passes (of 4: binary and grey, word and line) that must agree
+  int min_confidence = 0;    ///< Tesseract word confidence needed, 0..100
+  int max_candidates = 8;    ///< OCR at most this many plates per image
+  std::string tessdata_dir;  ///< empty: Tesseract's default
+  /// Run Tesseract's OpenMP loops on the calling thread (omp_set_max_active_levels(0), for
+  /// the whole process): its worker threads mostly spin on these small crops.
+  bool single_thread = true;
   std::string whitelist = "0123456789";  ///< characters Tesseract may output
+  /// The numbers the building has (the plan's signs): when given, a pass reading any other
+  /// number is no vote. Empty: any number.
+  std::set<std::string> known_numbers;
   /// Empty when valid; otherwise what is wrong.
   std::string validate() const;
 };
@@ -34,7 +54,7 @@ struct DoorSignParams {
 struct DoorSignReading {
   std::string text;                  ///< digits read, e.g. "305"
   int confidence = 0;                ///< Tesseract word confidence of the agreeing passes, 0..100
-  int votes = 0;                     ///< OCR passes (of 2) that gave this text
+  int votes = 0;                     ///< OCR passes (of 4) that gave this text
   std::vector<cv::Point2f> corners;  ///< plate corners in the image (tl, tr, br, bl), px
   cv::Rect box;                      ///< bounding box of the plate, px
 };
@@ -52,8 +72,13 @@ class DoorSignReader {
   /// Plate candidates: convex quadrilaterals of plate size and shape, strongest first,
   /// corners ordered tl, tr, br, bl (px).
   std::vector<std::vector<cv::Point2f>> findPlates(const cv::Mat& bgr) const;
-  /// Reads every plate found; readings sorted by votes, then confidence, best first.
-  std::vector<DoorSignReading> read(const cv::Mat& bgr);
+  /// Text-line candidates alone (see DoorSignParams::text_lines), as quads tl, tr, br, bl.
+  std::vector<std::vector<cv::Point2f>> findTextLines(const cv::Mat& gray) const;
+  /// Reads every plate found; readings sorted by votes, then confidence, best first. With
+  /// the camera's intrinsics an upright plate is rectified to its true aspect (its sides
+  /// are vertical in the world, so their image heights give their depths); without them to
+  /// the aspect it shows.
+  std::vector<DoorSignReading> read(const cv::Mat& bgr, const PinholeCamera* camera = nullptr);
   /// Reads a crop that is one sign (or one line of digits) without plate detection.
   DoorSignReading readCrop(const cv::Mat& bgr_or_gray);
 
@@ -62,6 +87,37 @@ class DoorSignReader {
   struct Impl;
   std::unique_ptr<Impl> impl_;
   DoorSignParams p_;
+};
+
+/// Which readings become landmarks: a number must be one the building has (the plan's sign
+/// numbers), and either be read confidently (at least `confident_votes` OCR passes agree,
+/// Tesseract confidence at least `confident_min_conf`) or be read in at least `min_frames` of the
+/// last `window_frames` reading frames.
+struct DoorSignVoteParams {
+  int min_frames = 2;           ///< frames that must agree
+  int window_frames = 5;        ///< ... among this many recent reading frames
+  int confident_votes = 3;      ///< this many agreeing passes (of 4) ...
+  int confident_min_conf = 60;  ///< ... with this confidence: at once (> 100: never)
+  /// Empty when valid; otherwise what is wrong.
+  std::string validate() const;
+};
+
+/// Accepts door-sign readings across frames (DoorSignVoteParams). Not thread-safe.
+class DoorSignVoter {
+ public:
+  /// `known`: the numbers that exist (empty: any). Throws InputError on bad params.
+  explicit DoorSignVoter(std::set<std::string> known = {}, const DoorSignVoteParams& params = {});
+  /// The readings of one reading frame -> those accepted now.
+  std::vector<DoorSignReading> update(const std::vector<DoorSignReading>& frame);
+  /// Readings rejected so far: unknown numbers / not (yet) confirmed.
+  int unknownRejected() const { return unknown_; }
+  int unconfirmedRejected() const { return unconfirmed_; }
+
+ private:
+  std::set<std::string> known_;
+  DoorSignVoteParams p_;
+  std::deque<std::set<std::string>> recent_;  ///< numbers read per recent frame
+  int unknown_ = 0, unconfirmed_ = 0;
 };
 
 }  // namespace wayfinder::vision
