@@ -20,7 +20,7 @@ namespace ws = wayfinder::sim;
 namespace {
 
 struct OcrArgs {
-  std::string building = "corridor_repetitive", localize = "gt", views;
+  std::string building = "corridor_repetitive", localize = "gt", views, ocr = "oblique";
   int people = 5, n = 5, sign_every = 2;
   uint64_t seed = 1;
   double min_m = 8, max_m = 30;
@@ -54,6 +54,7 @@ void run(const OcrArgs& a) {
     p.sign_every = a.sign_every;
     p.localize = a.localize;
     p.read_signs_gt = true;
+    p.ocr = a.ocr;
     const ws::TrialResult r = ws::runTrial(plan, p);
     int tv = 0, tr = 0, tw = 0;
     for (const auto& v : r.sign_views) {
@@ -108,14 +109,15 @@ void run(const OcrArgs& a) {
     std::printf("\n");
   }
   std::printf(
-      "%s, %d people, seed %llu, %d trials (localize %s, signs read every %d frames): number "
+      "%s, %d people, seed %llu, %d trials (localize %s, ocr %s, signs read every %d frames): "
+      "number "
       "signs passed within 2 m read: %d of %d (%.0f %%); views within 4 m read right %d of %d "
       "(%.0f %%), wrong text on a sign's plate %d; readings %d, wrong (no such sign within "
       "4 m) %d; reader CPU %.1f ms per frame over %d frames\n",
       plan.name().c_str(), a.people, static_cast<unsigned long long>(a.seed), a.n,
-      a.localize.c_str(), a.sign_every, read, passed, passed ? 100.0 * read / passed : 0.0, v_right,
-      v_all, v_all ? 100.0 * v_right / v_all : 0.0, v_wrong, reads, wrong,
-      frames ? 1000.0 * ocr_cpu / frames : 0.0, frames);
+      a.localize.c_str(), a.ocr.c_str(), a.sign_every, read, passed,
+      passed ? 100.0 * read / passed : 0.0, v_right, v_all, v_all ? 100.0 * v_right / v_all : 0.0,
+      v_wrong, reads, wrong, frames ? 1000.0 * ocr_cpu / frames : 0.0, frames);
 }
 
 }  // namespace
@@ -138,6 +140,8 @@ void addCommand_sim_ocr(CLI::App& app) {
   c->add_option("--sign-every", a->sign_every, "read door signs on every Nth frame")
       ->capture_default_str();
   c->add_option("--localize", a->localize, "gt (true pose, no SLAM: fast) or slam")
+      ->capture_default_str();
+  c->add_option("--ocr", a->ocr, "oblique (DoorSignParams::oblique + votes) or plate (earlier)")
       ->capture_default_str();
   c->add_option("--min-m", a->min_m, "shortest route length, m")->capture_default_str();
   c->add_option("--max-m", a->max_m, "longest route length, m")->capture_default_str();

@@ -23,6 +23,7 @@ namespace {
 
 struct TrialArgs {
   std::string building = "office", from, to, localize = "slam", trace, map, obstacles = "off";
+  std::string ocr = "plate";
   std::string wall_scan = "on", lost_pose = "hold", gyro = "on", lanes = "off", return_veers = "on";
   int people = 5, n = 20, sign_every = 2, slam_restart_after = 3;
   uint64_t seed = 1;
@@ -39,6 +40,7 @@ ws::TrialParams params(const TrialArgs& a) {
   p.sign_every = a.sign_every;
   p.max_time_s = a.max_time;
   p.localize = a.localize;
+  p.ocr = a.ocr;
   p.slam_restart_after = a.slam_restart_after;
   p.walker.veer_deg = a.veer;
   p.walker.speed_mps = a.speed;
@@ -229,6 +231,10 @@ void common(CLI::App* c, TrialArgs* a) {
   c->add_option("--gyro", a->gyro,
                 "on: a gyroscope's yaw increments (bias and noise) go to the plan filter "
                 "(SLAM's turn replaced on lost frames); off: SLAM alone")
+      ->capture_default_str();
+  c->add_option("--ocr", a->ocr,
+                "door signs: plate (every plate reading a landmark) or oblique (corridor views, "
+                "the plan's numbers, confirmed across frames; `sim ocr`)")
       ->capture_default_str();
   c->add_option("--max-time", a->max_time, "give up after this, s (0: 2.5 x optimal + 30 s)");
   c->add_option("--veer", a->veer, "walker veer, deg (1 sigma)")->capture_default_str();

@@ -45,6 +45,7 @@ std::string TrialParams::validate() const {
   if (sign_every < 1) return "sign_every must be >= 1";
   if (max_time_s < 0) return "max_time_s must be >= 0";
   if (localize != "slam" && localize != "gt") return "localize must be slam or gt";
+  if (ocr != "plate" && ocr != "oblique") return "ocr must be plate or oblique";
   if (slam_restart_after < 0) return "slam_restart_after must be >= 0";
   if (start_yaw_sd_deg < 0) return "start_yaw_sd_deg must be >= 0";
   if (!(near_collision_m > 0) || !(sign_pass_m > 0)) return "distances must be > 0";
@@ -153,10 +154,10 @@ TrialResult runTrial(const map::FloorPlan& plan, const TrialParams& params,
     for (const auto& d : fl.doors)
       if (numeric(d.sign_text)) known_numbers.insert(d.sign_text);
   std::optional<vision::DoorSignVoter> voter;
+  const bool oblique = params.ocr == "oblique";  // else every plate reading is a landmark
   if (render) {
-    vision::DoorSignParams dp;
-    dp.known_numbers = known_numbers;
-    reader = std::make_unique<vision::DoorSignReader>(dp);
+    reader = std::make_unique<vision::DoorSignReader>(
+        oblique ? vision::DoorSignParams::oblique(known_numbers) : vision::DoorSignParams{});
     voter.emplace(known_numbers);
   }
   nav::InstructionEngine engine(route, params.instructions);
@@ -248,13 +249,21 @@ TrialResult runTrial(const map::FloorPlan& plan, const TrialParams& params,
     }
     if (render && k % params.sign_every == 0) {
       const double cpu_read0 = threadCpuSeconds();
-      const auto readings = reader->read(in.rgb, &cam);
-      const auto accepted = voter->update(readings);
+      const auto readings = reader->read(in.rgb, oblique ? &cam : nullptr);
+      const auto accepted = oblique ? voter->update(readings) : readings;
       res.ocr_cpu_s += threadCpuSeconds() - cpu_read0;
       ++res.ocr_frames;
       const auto in_view = signsInView(world->scene(), T_world_cam, cam, fb->depth, 8.0);
+      if (debug)
+        for (const auto& rd : readings)
+          std::fprintf(stderr, "sign t %.2f: read %s (%d passes, conf %d)\n", t, rd.text.c_str(),
+                       rd.votes, rd.confidence);
       for (const auto& rd : accepted) {
-        if (use_slam) loc.observeDoor(rd.text, nav::signInBody(in.depth_m, rd.box, cam));
+        const auto body = nav::signInBody(in.depth_m, rd.box, cam);
+        if (debug)
+          std::fprintf(stderr, "sign t %.2f: accepted %s at body %.2f %.2f\n", t, rd.text.c_str(),
+                       body ? body->x() : -1.0, body ? body->y() : -1.0);
+        if (use_slam) loc.observeDoor(rd.text, body);
         ++res.ocr_reads;
         // Right: a sign with this number within 4 m, or in view (a far sign read right).
         bool correct = false;

@@ -64,6 +64,17 @@ std::string DoorSignParams::validate() const {
   return {};
 }
 
+DoorSignParams DoorSignParams::oblique(std::set<std::string> known) {
+  DoorSignParams p;
+  p.min_aspect_upright = 0.2;
+  p.close_border = true;
+  p.line_passes = true;
+  p.text_lines = true;
+  p.max_chars = 2 * p.max_digits;
+  p.known_numbers = std::move(known);
+  return p;
+}
+
 struct DoorSignReader::Impl {
   tesseract::TessBaseAPI api;
 };
@@ -105,10 +116,12 @@ std::vector<std::vector<cv::Point2f>> DoorSignReader::findPlates(const cv::Mat& 
   cv::dilate(edges, edges, cv::Mat(), cv::Point(-1, -1), 1);
   // The image border closes outlines it cuts: a plate at the edge of the view (the closest,
   // largest views of a sign beside a corridor) still gives a quadrilateral.
-  edges.row(0).setTo(255);
-  edges.row(edges.rows - 1).setTo(255);
-  edges.col(0).setTo(255);
-  edges.col(edges.cols - 1).setTo(255);
+  if (p_.close_border) {
+    edges.row(0).setTo(255);
+    edges.row(edges.rows - 1).setTo(255);
+    edges.col(0).setTo(255);
+    edges.col(edges.cols - 1).setTo(255);
+  }
   auto consider = [&](const std::vector<cv::Point>& c) {
     const double a = cv::contourArea(c);
     if (a < p_.min_area_frac * area || a > p_.max_area_frac * area) return;
@@ -273,7 +286,7 @@ DoorSignReading DoorSignReader::ocr(const cv::Mat& gray) {
   }
   DoorSignReading best;
   // No character-like blob, or too many for a number (a poster's text): no OCR.
-  if (chars == 0 || chars > 2 * p_.max_digits) return best;
+  if (chars == 0 || (p_.max_chars > 0 && chars > p_.max_chars)) return best;
   const int m = std::max(8, text_box.height / 2);
   cv::Mat clean_img, gray_img;
   cv::copyMakeBorder(clean(text_box), clean_img, m, m, m, m, cv::BORDER_CONSTANT, cv::Scalar(255));
@@ -287,6 +300,7 @@ DoorSignReading DoorSignReader::ocr(const cv::Mat& gray) {
   std::map<std::string, Vote> votes;
   for (const cv::Mat& img : {clean_img, gray_img}) {
     for (auto psm : {tesseract::PSM_SINGLE_WORD, tesseract::PSM_SINGLE_LINE}) {
+      if (psm == tesseract::PSM_SINGLE_LINE && !p_.line_passes) continue;
       impl_->api.SetPageSegMode(psm);
       impl_->api.SetImage(img.data, img.cols, img.rows, 1, static_cast<int>(img.step));
       impl_->api.SetSourceResolution(300);

@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <Eigen/Geometry>
 #include <cmath>
 #include <cstdio>
 #include <opencv2/imgproc.hpp>
@@ -104,8 +105,8 @@ TEST(DoorSign, FindsAndReadsSignsFromOneToThreeMetres) {
       "(%.0f%%); frames at 2.5-3 m %d of %d; %d wrong readings in %d frames\n",
       read2, frames2, 100.0 * read2 / frames2, passes_read, passes, 100.0 * passes_read / passes,
       read_beyond, beyond, wrong, frames2 + beyond);
-  // Measured 16 of 18 passes (89 %), 37 of 54 frames, 12 wrong readings: short of the
-  // issue's 90 % target; these bounds guard against regressions.
+  // Measured 16 of 18 passes (89 %), 37 of 54 frames, 12 wrong readings with the default
+  // (plate) reader; DoorSignParams::oblique: 17 of 18, 49 of 54, 8 wrong.
   EXPECT_GE(passes_read, passes * 8 / 10);
   EXPECT_GE(read2, frames2 * 6 / 10);
   EXPECT_LE(wrong, (frames2 + beyond) * 15 / 100);
@@ -148,4 +149,91 @@ TEST(DoorSignVoter, AcceptsOnlyKnownNumbersReadInTwoRecentFrames) {
   bad.min_frames = 3;
   bad.window_frames = 2;
   EXPECT_THROW(DoorSignVoter({}, bad), InputError);
+}
+
+namespace {
+
+// A 40 x 20 cm plate like the simulator's (light, dark 6/256 border, the number in Hershey
+// duplex) on a wall beside a door whose steel frame it almost touches, seen by the camera at
+// `range_m`, `bearing_deg` off the optical axis and `angle_deg` off the plate's normal: the
+// view a walker gets of a sign beside a 2 m corridor.
+cv::Mat renderCorridorSign(const std::string& number, double range_m, double bearing_deg,
+                           double angle_deg, const PinholeCamera& cam, uint32_t seed) {
+  cv::Mat tex(128, 256, CV_8UC3, cv::Scalar(238, 238, 238));
+  cv::rectangle(tex, cv::Rect(0, 0, 256, 128), cv::Scalar(60, 60, 60), 6);
+  int base = 0;
+  double scale = 3.0;
+  cv::Size ts = cv::getTextSize(number, cv::FONT_HERSHEY_DUPLEX, scale, 6, &base);
+  while (ts.width > 220)
+    ts = cv::getTextSize(number, cv::FONT_HERSHEY_DUPLEX, scale *= 0.85, 6, &base);
+  cv::putText(tex, number, {(256 - ts.width) / 2, (128 + ts.height) / 2}, cv::FONT_HERSHEY_DUPLEX,
+              scale, cv::Scalar(15, 15, 15), std::max(2, static_cast<int>(2 * scale)), cv::LINE_AA);
+  cv::Mat img(cam.height, cam.width, CV_8UC3);
+  cv::randn(img, cv::Scalar(165, 150, 170), cv::Scalar(10, 10, 10));
+  cv::GaussianBlur(img, img, cv::Size(5, 5), 1.5);
+  const double b = bearing_deg * M_PI / 180, a = angle_deg * M_PI / 180;
+  const Eigen::Vector3d P = range_m * Eigen::Vector3d(std::sin(b), 0.0, std::cos(b));
+  const Eigen::Vector3d to_cam = -P.normalized();
+  const Eigen::Vector3d n = Eigen::AngleAxisd(-a, Eigen::Vector3d::UnitY()) * to_cam;
+  const Eigen::Vector3d up(0, -1, 0), u = up.cross(n);
+  auto px = [&](const Eigen::Vector3d& X) {
+    const auto p = cam.project(X);
+    return cv::Point2f(static_cast<float>(p->x()), static_cast<float>(p->y()));
+  };
+  auto quad = [&](double u0, double u1, double v0, double v1) {  // plate-relative metres
+    return std::vector<cv::Point2f>{px(P + u0 * u + v1 * up), px(P + u1 * u + v1 * up),
+                                    px(P + u1 * u + v0 * up), px(P + u0 * u + v0 * up)};
+  };
+  auto fill = [&](const std::vector<cv::Point2f>& q, const cv::Scalar& c) {
+    std::vector<cv::Point> qi(q.begin(), q.end());
+    cv::fillConvexPoly(img, qi, c, cv::LINE_AA);
+  };
+  fill(quad(-1.2, -0.28, -1.5, 0.45), cv::Scalar(60, 110, 160));   // door leaf
+  fill(quad(-0.28, -0.22, -1.5, 0.5), cv::Scalar(185, 185, 190));  // steel frame
+  const std::vector<cv::Point2f> plate = quad(-0.2, 0.2, -0.1, 0.1);
+  const std::vector<cv::Point2f> src = {{0, 0}, {256, 0}, {256, 128}, {0, 128}};
+  const cv::Mat H = cv::getPerspectiveTransform(src, plate);
+  cv::Mat warped, mask;
+  cv::warpPerspective(tex, warped, H, img.size(), cv::INTER_AREA);
+  cv::warpPerspective(cv::Mat(tex.size(), CV_8U, cv::Scalar(255)), mask, H, img.size());
+  warped.copyTo(img, mask);
+  cv::GaussianBlur(img, img, cv::Size(0, 0), 0.6);
+  cv::Mat noise(img.size(), CV_16SC3), out;
+  cv::theRNG().state = seed;
+  cv::randn(noise, 0, 3);
+  img.convertTo(out, CV_16SC3);
+  out += noise;
+  out.convertTo(out, CV_8UC3);
+  return out;
+}
+
+}  // namespace
+
+// The corridor views: 55-75 deg off the plate's normal at 1.6-2.6 m, the plate beside a door
+// frame (no clear outline on that side), read with the camera's intrinsics (rectified to the
+// true aspect) among the building's numbers.
+TEST(DoorSign, ReadsObliqueSignsBesideADoorFrame) {
+  const PinholeCamera cam;
+  DoorSignReader reader(DoorSignParams::oblique({"104", "111", "118", "123", "127", "130"}));
+  int frames = 0, right = 0, wrong = 0;
+  uint32_t seed = 1;
+  std::string log;
+  for (const std::string num : {"104", "111", "118", "127"})
+    for (double range : {1.6, 2.0, 2.4})
+      for (double angle : {55.0, 65.0, 72.0}) {
+        const cv::Mat img = renderCorridorSign(num, range, -22.0, angle, cam, seed++);
+        const auto reads = reader.read(img, &cam);
+        ++frames;
+        const bool ok = !reads.empty() && reads[0].text == num;
+        right += ok;
+        wrong += !reads.empty() && reads[0].text != num;
+        if (!ok)
+          log += num + "@" + std::to_string(range).substr(0, 3) + "m/" +
+                 std::to_string(static_cast<int>(angle)) + ":" +
+                 (reads.empty() ? "-" : reads[0].text) + " ";
+      }
+  std::printf("oblique door signs: %d of %d read, %d wrong (%s)\n", right, frames, wrong,
+              log.c_str());
+  EXPECT_GE(right, frames * 3 / 4) << log;
+  EXPECT_LE(wrong, 1) << log;
 }

@@ -48,6 +48,10 @@ struct TrialParams {
   /// With localize "gt": still render the walker's frames and read the door signs on them
   /// (no SLAM): the OCR bench (`wayfinder sim ocr`) and the "signs read" figure at low cost.
   bool read_signs_gt = false;
+  /// Door-sign reading: "plate" (the reader of earlier rounds, every reading a landmark) or
+  /// "oblique" (vision::DoorSignParams::oblique with the plan's numbers, the camera's
+  /// intrinsics, and DoorSignVoter deciding which readings become landmarks).
+  std::string ocr = "plate";
   WalkerParams walker;
   nav::InstructionParams instructions;
   nav::GuideLocalizationParams localization;  ///< initialize_at_start set by the trial

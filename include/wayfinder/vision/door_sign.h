@@ -23,11 +23,16 @@ struct DoorSignParams {
   double min_aspect = 1.1;        ///< plate width / height, lower bound
   /// A plate whose sides are near vertical (within max_side_tilt_deg: a sign on a wall seen
   /// by an upright camera) may look this narrow (foreshortened at up to ~80 deg).
-  double min_aspect_upright = 0.2;
+  double min_aspect_upright = 1.1;
   double max_side_tilt_deg = 20.0;  ///< see min_aspect_upright, deg
+  bool close_border = false;  ///< the image border closes outlines it cuts (a plate at the edge)
+  /// Four Tesseract passes (binary and grey, single word and single line) instead of two
+  /// (single word).
+  bool line_passes = false;
+  int max_chars = 0;  ///< more character blobs on a candidate: no OCR (a poster); 0: no limit
   /// Also take lines of min_digits..max_digits dark characters on a light ground (no
   /// outline needed) as candidates, at most max_text_lines of them.
-  bool text_lines = true;
+  bool text_lines = false;
   int max_text_lines = 6;
   double text_contrast = 15.0;  ///< characters are this much darker than the local mean
   int min_char_px = 8;          ///< smallest character height for text lines, px
@@ -48,6 +53,11 @@ struct DoorSignParams {
   std::set<std::string> known_numbers;
   /// Empty when valid; otherwise what is wrong.
   std::string validate() const;
+  /// The reader for signs beside corridors seen at 50-80 deg (`wayfinder sim ocr`,
+  /// `sim trial --ocr oblique`): foreshortened upright plates (min_aspect_upright 0.2), plates
+  /// cut by the image border, text lines, four passes. The defaults are the plate reader of
+  /// earlier rounds, which the trials' localization figures were measured with.
+  static DoorSignParams oblique(std::set<std::string> known = {});
 };
 
 /// One sign read in an image.
