@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstring>
 #include <numeric>
+#include <opencv2/core/utility.hpp>
 #include <opencv2/imgproc.hpp>
 #include <sstream>
 #include <wayfinder/core/error.h>
@@ -137,10 +138,16 @@ std::vector<cv::KeyPoint> OrbExtractor::detectCandidates(const cv::Mat& gray, co
     WF_ASSERT(mask.type() == CV_8UC1 && mask.size() == gray.size(),
               "mask must be CV_8UC1 of the image size");
   const bool use_depth = !has_depth.empty() && params_.min_depth_share > 0;
-  std::vector<cv::KeyPoint> out, level_kps;
-  for (int l = 0; l < levels; ++l, per_level *= factor) {
+  std::vector<double> level_budget(levels);
+  for (int l = 0; l < levels; ++l, per_level *= factor) level_budget[l] = per_level;
+  // The levels are independent: detected in parallel (on the other core when the mapper is
+  // idle), each into its own list, then joined in level order, so the result is the same.
+  std::vector<std::vector<cv::KeyPoint>> level_out(levels);
+  std::vector<std::vector<uint8_t>> level_depth(levels);
+  const auto detect_level = [&](int l) {
     const cv::Mat& img = pyramid_[l];
-    if (img.empty()) break;
+    if (img.empty()) return;
+    std::vector<cv::KeyPoint> level_kps;
     const double s = level_scale_[l];
     // Whether level pixel (x, y) has a depth reading (level-0 pixel under it).
     const auto depth_at = [&](double x, double y) {
@@ -150,8 +157,8 @@ std::vector<cv::KeyPoint> OrbExtractor::detectCandidates(const cv::Mat& gray, co
       return has_depth.at<uint8_t>(y0, x0) != 0;
     };
     const auto kp_depth = [&](const cv::KeyPoint& kp) { return depth_at(kp.pt.x, kp.pt.y); };
-    const int budget = static_cast<int>(std::lround(per_level));
-    if (budget <= 0) continue;
+    const int budget = static_cast<int>(std::lround(level_budget[l]));
+    if (budget <= 0) return;
     const int depth_budget =
         use_depth ? static_cast<int>(std::ceil(params_.min_depth_share * budget)) : 0;
     const cv::Rect inner(kEdge - 3, kEdge - 3, img.cols - 2 * (kEdge - 3),
@@ -230,13 +237,22 @@ std::vector<cv::KeyPoint> OrbExtractor::detectCandidates(const cv::Mat& gray, co
       kp.response = harrisResponse(img, static_cast<int>(kp.pt.x), static_cast<int>(kp.pt.y));
     keepStrongest(&level_kps, budget, depth_budget, kp_depth);
     for (auto& kp : level_kps) {
-      if (with_depth) with_depth->push_back(kp_depth(kp) ? 1 : 0);
+      level_depth[l].push_back(kp_depth(kp) ? 1 : 0);
       kp.pt.x = static_cast<float>(kp.pt.x * s);
       kp.pt.y = static_cast<float>(kp.pt.y * s);
       kp.octave = l;
       kp.size = static_cast<float>(31 * s);
-      out.push_back(kp);
     }
+    level_out[l] = std::move(level_kps);
+  };
+  cv::parallel_for_(cv::Range(0, levels), [&](const cv::Range& r) {
+    for (int l = r.start; l < r.end; ++l) detect_level(l);
+  });
+  std::vector<cv::KeyPoint> out;
+  for (int l = 0; l < levels; ++l) {
+    out.insert(out.end(), level_out[l].begin(), level_out[l].end());
+    if (with_depth)
+      with_depth->insert(with_depth->end(), level_depth[l].begin(), level_depth[l].end());
   }
   return out;
 }
