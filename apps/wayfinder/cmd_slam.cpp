@@ -34,7 +34,8 @@ struct SlamOptions {
   bool bench = false;
   bool quiet = false;
   int64_t max_frames = -1;
-  size_t prefetch = 4;  // frames decoded ahead on a loader thread; 0: inline
+  size_t prefetch = 4;           // frames decoded ahead on a loader thread; 0: inline
+  std::string preload = "auto";  // decode all frames first: on, off, auto (= on with --bench)
   int features = 1000;
   double bf = 40.0;
   wayfinder::slam::SlamParams tuning;       // BA window, close depth: for parameter studies
@@ -173,6 +174,7 @@ void runOnce(const SlamOptions& o) {
   wayfinder::slam::RunOptions ro;
   ro.max_frames = o.max_frames;
   ro.prefetch = o.prefetch;
+  ro.preload = o.preload == "on";
   ro.progress = !o.quiet;
   ro.log = [&](const std::string& line) {
     if (!o.quiet) std::fprintf(stderr, "%s\n", line.c_str());
@@ -299,6 +301,7 @@ void runBench(const SlamOptions& o) {
     wayfinder::slam::RunOptions ro;
     ro.max_frames = o.max_frames;
     ro.prefetch = o.prefetch;
+    ro.preload = o.preload != "off";
     ro.progress = false;
     auto slam_j = inChild([&] {
       const auto run = wayfinder::slam::runSlam(ds, makeParams(o), ro);
@@ -342,15 +345,20 @@ void runBench(const SlamOptions& o) {
                 base_j["median_ms"].get<double>(), base_j["median_cpu_ms"].get<double>(),
                 1000.0 * base_j["wall_s"].get<double>() / bframes, base_j["rss_mib"].get<double>());
     const auto& t = slam_j["timings_ms"];
+    char load_note[96];
+    if (ro.preload)
+      std::snprintf(load_note, sizeof load_note, "decoded before the run, not in the times");
+    else
+      std::snprintf(load_note, sizeof load_note, "loader thread; tracking waited %.1f",
+                    slam_j["load_wait_ms_total"].get<double>() / frames);
     std::printf(
         "  wayfinder per-stage medians, ms: extract %.2f, motion/reloc %.2f, local map %.2f,"
-        " keyframe insert %.2f | image load %.1f ms/frame (tracking waited %.1f) |"
+        " keyframe insert %.2f | image load %.1f ms/frame (%s) |"
         " mapping per keyframe: triangulate %.1f, fuse %.1f, "
         "local BA %.1f, cull %.1f | %d keyframes made, %d in map, %d points\n",
         t["extract"]["median"].get<double>(), t["motion_or_reloc"]["median"].get<double>(),
         t["local_map"]["median"].get<double>(), t["keyframe_insert"]["median"].get<double>(),
-        slam_j["load_ms_total"].get<double>() / frames,
-        slam_j["load_wait_ms_total"].get<double>() / frames,
+        slam_j["load_ms_total"].get<double>() / frames, load_note,
         t["map_triangulate"]["median"].get<double>(), t["map_fuse"]["median"].get<double>(),
         t["map_local_ba"]["median"].get<double>(), t["map_cull"]["median"].get<double>(),
         slam_j["keyframes_made"].get<int>(), slam_j["keyframes_in_map"].get<int>(),
@@ -379,6 +387,11 @@ void addCommand_slam(CLI::App& app) {
   cmd->add_option("--max-frames", o->max_frames, "stop after this many frames");
   cmd->add_option("--prefetch", o->prefetch,
                   "frames decoded ahead on a loader thread (0: decode on the tracking thread)")
+      ->capture_default_str();
+  cmd->add_option("--preload", o->preload,
+                  "decode every frame before the run, as a camera hands over decoded frames "
+                  "(on, off; auto: on with --bench, where tracking is timed)")
+      ->check(CLI::IsMember({"on", "off", "auto"}))
       ->capture_default_str();
   cmd->add_option("--features", o->features, "ORB features per frame")->capture_default_str();
   cmd->add_option("--bf", o->bf, "virtual stereo baseline x fx weighting depth residuals, m*px")

@@ -55,7 +55,19 @@ SlamRun runSlam(const io::TumDataset& ds, const SlamParams& params, const RunOpt
     in.depth_m = ds.loadDepth(i);
     return in;
   };
-  if (o.prefetch == 0) {
+  auto t_run = Clock::now();  // the processing starts here (after preloading, if any)
+  if (o.preload) {
+    std::vector<FrameInput> frames;
+    frames.reserve(n);
+    for (size_t i = 0; i < n; ++i) frames.push_back(load(i));
+    run.load_ms_total = msSince(t_run);
+    t_run = Clock::now();
+    for (size_t i = 0; i < n; ++i) {
+      slam.process(frames[i]);
+      frames[i] = FrameInput();  // release the images as they are used
+      if (o.progress) progress.update(static_cast<int64_t>(i + 1));
+    }
+  } else if (o.prefetch == 0) {
     for (size_t i = 0; i < n; ++i) {
       const auto tl = Clock::now();
       FrameInput in = load(i);
@@ -108,7 +120,7 @@ SlamRun runSlam(const io::TumDataset& ds, const SlamParams& params, const RunOpt
   run.trajectory = slam.trajectory();
   run.keyframes = slam.keyFrameTrajectory();
   run.stats = slam.stats();
-  run.wall_s = msSince(t0) / 1000.0;
+  run.wall_s = msSince(o.preload ? t_run : t0) / 1000.0;
   return run;
 }
 

@@ -20,6 +20,11 @@ struct RunOptions {
   /// Frames decoded ahead on a loader thread (joined before runSlam returns); 0: decode
   /// inline on the tracking thread. The frames and their order are the same either way.
   size_t prefetch = 4;
+  /// Decode every frame before the run starts, as a camera driver hands over decoded
+  /// frames; `prefetch` is then unused, SlamRun::wall_s excludes the decoding (that is
+  /// load_ms_total) and no loader thread competes with tracking and mapping for the cores.
+  /// Holds the whole sequence in memory (~2 MiB per 640x480 frame).
+  bool preload = false;
   LogSink log;                            ///< state-change lines
   std::shared_ptr<FeatureFilter> filter;  ///< optional dynamic-feature filter (crowds)
 };
@@ -29,7 +34,7 @@ struct SlamRun {
   io::Trajectory trajectory;  ///< one pose per input frame
   io::Trajectory keyframes;   ///< keyframe poses
   SlamStats stats;
-  double wall_s = 0;              ///< whole run, including image loading, s
+  double wall_s = 0;              ///< whole run, including image loading unless preloaded, s
   double load_ms_total = 0;       ///< image loading (decoding), ms, on whichever thread did it
   double load_wait_ms_total = 0;  ///< prefetch only: time the tracking thread waited for frames, ms
 };
