@@ -41,8 +41,10 @@ std::string OrbExtractorParams::validate() const {
 OrbExtractor::OrbExtractor(const OrbExtractorParams& params) : params_(params) {
   if (const auto err = params_.validate(); !err.empty()) throw InputError("orb extractor: " + err);
   const int candidates = static_cast<int>(std::ceil(params_.num_features * params_.oversample));
-  orb_ = cv::ORB::create(candidates, static_cast<float>(params_.scale_factor), params_.num_levels,
-                         19, 0, 2, cv::ORB::HARRIS_SCORE, 31, params_.fast_threshold);
+  // One single-level cv::ORB per pyramid level: descriptors only, on our level images.
+  for (int l = 0; l < params_.num_levels; ++l)
+    level_orb_.push_back(cv::ORB::create(candidates, 1.2f, 1, kEdge, 0, 2, cv::ORB::HARRIS_SCORE,
+                                         31, params_.fast_threshold));
   level_scale_.resize(params_.num_levels);
   for (int l = 0; l < params_.num_levels; ++l) level_scale_[l] = std::pow(params_.scale_factor, l);
   // Half-widths of the circular orientation patch per row.
@@ -341,16 +343,45 @@ Features OrbExtractor::extract(const cv::Mat& image, const cv::Mat& depth_m,
       n_depth += taken[idx] && with_depth[idx];
     if (n_depth < reserve) select(true);
   }
-  // Orientation by intensity centroid on the (unblurred) level image, as ORB defines it.
-  for (auto& kp : kept) {
-    const double s = level_scale_[kp.octave];
-    kp.angle =
-        static_cast<float>(icAngle(pyramid_[kp.octave], static_cast<int>(std::lround(kp.pt.x / s)),
-                                   static_cast<int>(std::lround(kp.pt.y / s))));
+  // Per level, in parallel: orientation by intensity centroid on the (unblurred) level image,
+  // as ORB defines it, then rotated BRIEF on the same level image, which cv::ORB blurs; the
+  // level images are ours, so no second pyramid is built.
+  const int levels = params_.num_levels;
+  std::vector<std::vector<int>> of_level(levels);
+  for (int i = 0; i < static_cast<int>(kept.size()); ++i)
+    of_level[std::clamp(kept[i].octave, 0, levels - 1)].push_back(i);
+  std::vector<cv::Mat> level_desc(levels);
+  cv::parallel_for_(cv::Range(0, levels), [&](const cv::Range& range) {
+    for (int l = range.start; l < range.end; ++l) {
+      if (of_level[l].empty()) continue;
+      const double s = level_scale_[l];
+      std::vector<cv::KeyPoint> at_level;
+      at_level.reserve(of_level[l].size());
+      for (int i : of_level[l]) {
+        cv::KeyPoint& kp = kept[i];
+        // Detected at integer level pixels: the division recovers them exactly.
+        const int x = static_cast<int>(std::lround(kp.pt.x / s));
+        const int y = static_cast<int>(std::lround(kp.pt.y / s));
+        kp.angle = static_cast<float>(icAngle(pyramid_[l], x, y));
+        at_level.emplace_back(static_cast<float>(x), static_cast<float>(y), 31.0f, kp.angle,
+                              kp.response, 0);
+      }
+      level_orb_[l]->compute(pyramid_[l], at_level, level_desc[l]);
+      WF_ASSERT(at_level.size() == of_level[l].size() &&
+                    level_desc[l].rows == static_cast<int>(at_level.size()),
+                "cv::ORB dropped a keypoint inside the level border");
+    }
+  });
+  // Level by level, in the selection's order within a level (the order cv::ORB::compute gave).
+  out.descriptors.create(static_cast<int>(kept.size()), 32, CV_8U);
+  out.keypoints.reserve(kept.size());
+  for (int l = 0; l < levels; ++l) {
+    if (of_level[l].empty()) continue;
+    level_desc[l].copyTo(
+        out.descriptors.rowRange(static_cast<int>(out.keypoints.size()),
+                                 static_cast<int>(out.keypoints.size() + of_level[l].size())));
+    for (int i : of_level[l]) out.keypoints.push_back(kept[i]);
   }
-
-  orb_->compute(gray, kept, out.descriptors);
-  out.keypoints = std::move(kept);
   const size_t n = out.keypoints.size();
   out.undist.resize(n);
   out.depth.assign(n, 0.0f);

@@ -51,8 +51,8 @@ struct Features {
 };
 
 /// Detects ORB keypoints over a pyramid and keeps the strongest per grid cell.
-/// Thread-safety: extract() is const but cv::ORB is not re-entrant; use one extractor
-/// per thread.
+/// Thread-safety: extract() is const but keeps scratch state (the pyramid); use one
+/// extractor per thread.
 class OrbExtractor {
  public:
   /// Throws InputError if params are invalid.
@@ -81,7 +81,9 @@ class OrbExtractor {
   double icAngle(const cv::Mat& img, int x, int y) const;
 
   OrbExtractorParams params_;
-  cv::Ptr<cv::ORB> orb_;  ///< descriptors only (rotated BRIEF on the blurred pyramid)
+  /// One single-level cv::ORB per pyramid level, for descriptors only (rotated BRIEF on the
+  /// level image, which it blurs); separate objects because levels are described in parallel.
+  std::vector<cv::Ptr<cv::ORB>> level_orb_;
   std::vector<double> level_scale_;
   std::vector<int> umax_;                 ///< half-width of the orientation patch per row
   mutable std::vector<cv::Mat> pyramid_;  ///< scratch: level images of the last extract()
