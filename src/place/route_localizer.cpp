@@ -155,6 +155,37 @@ void RouteLocalizer::prepare(const cv::Mat& image) {
   }
 }
 
+namespace {
+
+// The scan's cost per heading offset: the query view's HOG difference to the place's
+// (infinite where the offset was not evaluated).
+std::vector<float> scanCosts(const std::vector<std::vector<float>>& q, const float* place,
+                             size_t dim) {
+  std::vector<float> c(q.size(), std::numeric_limits<float>::infinity());
+  for (size_t k = 0; k < q.size(); ++k) {
+    if (!q[k].empty()) c[k] = vision::meanAbsDiff(q[k].data(), place, dim);
+  }
+  return c;
+}
+
+// The scan's local minima (no costlier than their nearest evaluated neighbours), cheapest
+// first, as (cost, offset index).
+std::vector<std::pair<float, int>> scanMinima(const std::vector<float>& c) {
+  const int m = static_cast<int>(c.size());
+  std::vector<std::pair<float, int>> minima;
+  for (int k = 0; k < m; ++k) {
+    if (!std::isfinite(c[k])) continue;
+    int a = k - 1, b = k + 1;  // nearest evaluated neighbours
+    while (a >= 0 && !std::isfinite(c[a])) --a;
+    while (b < m && !std::isfinite(c[b])) ++b;
+    if ((a < 0 || c[a] >= c[k]) && (b >= m || c[b] >= c[k])) minima.emplace_back(c[k], k);
+  }
+  std::sort(minima.begin(), minima.end());
+  return minima;
+}
+
+}  // namespace
+
 std::vector<uint8_t> RouteLocalizer::matchingOffsets() const {
   // With a query camera only the offsets used in matching are resampled at first; the
   // heading scan adds the neighbours of its best (coarse to fine).
@@ -175,19 +206,7 @@ RouteLocalizer::HeadingFit RouteLocalizer::fitHeading(std::vector<std::vector<fl
     // first) so that the parabola has its three points and a minimum between two coarse
     // offsets is not missed.
     const int m = static_cast<int>(q.size());
-    std::vector<float> c(m, std::numeric_limits<float>::infinity());
-    for (int k = 0; k < m; ++k) {
-      if (!q[k].empty()) c[k] = vision::meanAbsDiff(q[k].data(), r, d);
-    }
-    std::vector<std::pair<float, int>> minima;
-    for (int k = 0; k < m; ++k) {
-      if (!std::isfinite(c[k])) continue;
-      int a = k - 1, b = k + 1;  // nearest evaluated neighbours
-      while (a >= 0 && !std::isfinite(c[a])) --a;
-      while (b < m && !std::isfinite(c[b])) ++b;
-      if ((a < 0 || c[a] >= c[k]) && (b >= m || c[b] >= c[k])) minima.emplace_back(c[k], k);
-    }
-    std::sort(minima.begin(), minima.end());
+    auto minima = scanMinima(scanCosts(q, r, d));
     if (static_cast<int>(minima.size()) > params_.heading_fill_minima)
       minima.resize(std::max(0, params_.heading_fill_minima));
     std::vector<uint8_t> want(q.size(), 0);
@@ -217,29 +236,14 @@ RouteLocalizer::HeadingFit RouteLocalizer::fitHeading(std::vector<std::vector<fl
   HeadingFit fit;
   fit.heading_deg = headingTo(q, place, &fit.valid);
   fit.rotation_heading_deg = fit.heading_deg;
-  for (const auto& qk : q) {
-    if (!qk.empty()) fit.cost = std::min(fit.cost, vision::meanAbsDiff(qk.data(), r, d));
-  }
+  const std::vector<float> costs = scanCosts(q, r, d);
+  for (float c : costs) fit.cost = std::min(fit.cost, c);
   if (!(fit.valid && levels && params_.parallax_heading && route_.hasDepth())) return fit;
   // Seeds: the rotation-only heading, then other local minima of the scan (the scan is
   // pulled off by parallax or by people, and its best minimum can be the wrong one).
   std::vector<double> seeds = {fit.heading_deg};
   if (params_.parallax_seeds > 1) {
-    std::vector<std::pair<float, int>> minima;
-    const int m = static_cast<int>(q.size());
-    std::vector<float> c(m, std::numeric_limits<float>::infinity());
-    for (int k = 0; k < m; ++k) {
-      if (!q[k].empty()) c[k] = vision::meanAbsDiff(q[k].data(), r, d);
-    }
-    for (int k = 0; k < m; ++k) {
-      if (!std::isfinite(c[k])) continue;
-      int a = k - 1, b = k + 1;  // nearest evaluated neighbours
-      while (a >= 0 && !std::isfinite(c[a])) --a;
-      while (b < m && !std::isfinite(c[b])) ++b;
-      if ((a < 0 || c[a] >= c[k]) && (b >= m || c[b] >= c[k])) minima.emplace_back(c[k], k);
-    }
-    std::sort(minima.begin(), minima.end());
-    for (const auto& [cost, k] : minima) {
+    for (const auto& [cost, k] : scanMinima(costs)) {
       if (static_cast<int>(seeds.size()) >= params_.parallax_seeds) break;
       bool apart = true;
       for (double s : seeds) {
