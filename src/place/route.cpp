@@ -490,6 +490,20 @@ bool projectRow(const RowProjection& k, const float* rx, const float* iz, float 
 
 }  // namespace
 
+namespace {
+// A pose search's best so far (ParallaxHeading, PhotometricHeading): takes (yaw, lat, fwd)
+// when its cost `c` is finite and lower.
+template <class Best>
+void keepIfBetter(Best* best, float c, double yaw, double lat, double fwd) {
+  if (!std::isfinite(c) || (best->valid && c >= best->cost)) return;
+  best->valid = true;
+  best->cost = c;
+  best->yaw_deg = yaw;
+  best->lateral_m = lat;
+  best->forward_m = fwd;
+}
+}  // namespace
+
 ParallaxHeading parallaxHeading(QueryLevels& levels, const RouteGeometry& g, const ViewWarp& w,
                                 const float* place_hog, const float* place_inv_depth,
                                 double yaw0_deg, const ParallaxScanParams& params) {
@@ -664,13 +678,7 @@ ParallaxHeading parallaxHeading(QueryLevels& levels, const RouteGeometry& g, con
   };
   auto consider = [&](double yaw, double lat, double fwd) {
     const float c = cost(yaw, lat, fwd);
-    if (std::isfinite(c) && (!best.valid || c < best.cost)) {
-      best.valid = true;
-      best.cost = c;
-      best.yaw_deg = yaw;
-      best.lateral_m = lat;
-      best.forward_m = fwd;
-    }
+    keepIfBetter(&best, c, yaw, lat, fwd);
     return c;
   };
   const int half = static_cast<int>(std::floor(params.yaw_half_range_deg / params.yaw_step_deg));
@@ -874,13 +882,7 @@ PhotometricHeading photometricHeading(QueryLevels& levels, const RouteGeometry& 
   };
   auto consider = [&](double yaw, double lat, double fwd) {
     const float c = cost(yaw, lat, fwd);
-    if (std::isfinite(c) && (!best.valid || c < best.cost)) {
-      best.valid = true;
-      best.cost = c;
-      best.yaw_deg = yaw;
-      best.lateral_m = lat;
-      best.forward_m = fwd;
-    }
+    keepIfBetter(&best, c, yaw, lat, fwd);
     return c;
   };
   // 1: yaw at the estimate's offsets.
