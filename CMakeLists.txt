@@ -45,6 +45,9 @@ foreach(layer IN LISTS WAYFINDER_LAYERS)
 endforeach()
 
 add_subdirectory(apps/wayfinder)
+if(WAYFINDER_BUILD_TESTS OR WAYFINDER_BUILD_BENCH)
+  wayfinder_test_paths()
+endif()
 
 if(WAYFINDER_BUILD_TESTS)
   foreach(layer IN LISTS WAYFINDER_LAYERS)

@@ -3,7 +3,7 @@ file(GLOB bench_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_bench.cp
 foreach(src IN LISTS bench_sources)
   get_filename_component(name ${src} NAME_WE)
   add_executable(${name} ${src})
-  target_link_libraries(${name} PRIVATE ${WAYFINDER_LAYER_TARGETS} benchmark::benchmark)
-  target_compile_definitions(${name} PRIVATE WAYFINDER_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+  target_link_libraries(${name} PRIVATE ${WAYFINDER_LAYER_TARGETS} benchmark::benchmark
+                                        wayfinder_test_paths)
   wayfinder_warnings(${name})
 endforeach()

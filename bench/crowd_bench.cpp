@@ -11,6 +11,7 @@
 #include <wayfinder/io/tum_dataset.h>
 #include <wayfinder/slam/dynamic_filter.h>
 #include <wayfinder/vision/orb_extractor.h>
+#include "wf_paths.h"
 
 namespace {
 

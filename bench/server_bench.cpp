@@ -16,6 +16,7 @@
 #include <mutex>
 #include <nlohmann/json.hpp>
 #include <thread>
+#include "wf_paths.h"
 
 using namespace wayfinder;
 using namespace wayfinder::server;
@@ -116,7 +117,7 @@ void BM_EventStreams(benchmark::State& state) {
     TickFactory factory;
     PhoneServerParams p;
     p.port = 0;
-    p.web_root = WAYFINDER_SOURCE_DIR "/web";
+    p.web_root = std::string(WAYFINDER_SOURCE_DIR) + "/web";
     p.threads = streams + 32;
     p.max_streams = streams + 8;
     p.tick_ms = 100;

@@ -10,6 +10,7 @@
 #include <wayfinder/io/tum_dataset.h>
 #include <wayfinder/slam/pose_optimizer.h>
 #include <wayfinder/vision/orb_extractor.h>
+#include "wf_paths.h"
 
 namespace {
 

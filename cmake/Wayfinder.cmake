@@ -20,6 +20,22 @@ function(wayfinder_layer layer)
   wayfinder_warnings(wayfinder_${layer})
 endfunction()
 
+# The checkout's paths for tests and benchmarks (tests/wf_paths.h), in one generated file
+# so that no other object carries an absolute path (ccache then shares them between
+# worktrees). Called once, after the wayfinder executable is declared.
+function(wayfinder_test_paths)
+  file(GENERATE OUTPUT ${CMAKE_BINARY_DIR}/wf_paths.cpp CONTENT
+"#include \"wf_paths.h\"
+namespace wayfinder::test {
+const char* const kSourceDir = \"${CMAKE_SOURCE_DIR}\";
+const char* const kBinaryDir = \"${CMAKE_BINARY_DIR}\";
+const char* const kWayfinderExe = \"$<TARGET_FILE:wayfinder>\";
+}  // namespace wayfinder::test
+")
+  add_library(wayfinder_test_paths STATIC ${CMAKE_BINARY_DIR}/wf_paths.cpp)
+  target_include_directories(wayfinder_test_paths PUBLIC ${CMAKE_SOURCE_DIR}/tests)
+endfunction()
+
 # One GoogleTest executable per layer: every tests/<layer>/*_test.cpp, plus
 # tests/<layer>/CMakeLists.txt when a layer needs more (extra libraries).
 function(wayfinder_layer_tests layer)
@@ -30,10 +46,7 @@ function(wayfinder_layer_tests layer)
   add_executable(test_${layer} ${sources})
   target_link_libraries(test_${layer} PRIVATE wayfinder::${layer} GTest::gtest GTest::gtest_main
                                               GTest::gmock)
-  target_include_directories(test_${layer} PRIVATE ${CMAKE_SOURCE_DIR}/tests)
-  target_compile_definitions(test_${layer} PRIVATE
-    WAYFINDER_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
-    WAYFINDER_BINARY_DIR="${CMAKE_BINARY_DIR}")
+  target_link_libraries(test_${layer} PRIVATE wayfinder_test_paths)
   wayfinder_warnings(test_${layer})
   if(EXISTS ${CMAKE_SOURCE_DIR}/tests/${layer}/CMakeLists.txt)
     include(${CMAKE_SOURCE_DIR}/tests/${layer}/CMakeLists.txt)

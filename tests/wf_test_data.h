@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <optional>
 #include <string>
+#include "wf_paths.h"
 
 namespace wayfinder::test {
 

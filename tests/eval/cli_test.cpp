@@ -9,6 +9,7 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <string>
+#include "wf_paths.h"
 
 using ::testing::HasSubstr;
 namespace fs = std::filesystem;

@@ -6,6 +6,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "wf_test_data.h"
+#include "wf_paths.h"
 
 namespace fs = std::filesystem;
 using wayfinder::io::ImageFolder;

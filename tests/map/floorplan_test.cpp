@@ -6,6 +6,7 @@
 #include <sstream>
 #include <wayfinder/core/error.h>
 #include <wayfinder/map/floorplan.h>
+#include "wf_paths.h"
 
 namespace wm = wayfinder::map;
 using nlohmann::json;

@@ -7,6 +7,7 @@
 #include <numbers>
 #include <random>
 #include <set>
+#include "wf_paths.h"
 
 using namespace wayfinder;
 using namespace wayfinder::nav;

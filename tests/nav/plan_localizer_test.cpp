@@ -7,6 +7,7 @@
 #include <wayfinder/core/error.h>
 #include <wayfinder/nav/plan_localizer.h>
 #include <wayfinder/nav/wording.h>
+#include "wf_paths.h"
 
 using namespace wayfinder;
 using namespace wayfinder::nav;

@@ -3,6 +3,7 @@
 #include <wayfinder/core/error.h>
 #include <wayfinder/nav/instructions.h>
 #include <wayfinder/nav/route_planner.h>
+#include "wf_paths.h"
 
 using namespace wayfinder;
 using namespace wayfinder::nav;

@@ -6,6 +6,7 @@
 #include <wayfinder/core/error.h>
 #include <wayfinder/nav/speech.h>
 #include <wayfinder/nav/voice.h>
+#include "wf_paths.h"
 
 using namespace wayfinder;
 using namespace wayfinder::nav;

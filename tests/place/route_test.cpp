@@ -12,6 +12,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "wf_test_data.h"
+#include "wf_paths.h"
 
 namespace fs = std::filesystem;
 using namespace wayfinder::place;

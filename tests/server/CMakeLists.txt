@@ -1,7 +1,6 @@
 # Included by wayfinder_layer_tests(server) with target test_server.
 # serve_cli_test.cpp runs the real `wayfinder serve` (SIGINT shutdown, errors).
 add_dependencies(test_server wayfinder)
-target_compile_definitions(test_server PRIVATE WAYFINDER_EXE="$<TARGET_FILE:wayfinder>")
 
 # The page end to end in headless chromium (tests/web/e2e.mjs); skips (77) without
 # node, tests/web/node_modules or /usr/bin/chromium.

@@ -6,6 +6,7 @@
 #include <wayfinder/nav/wording.h>
 #include <wayfinder/server/nav_guide.h>
 #include <algorithm>
+#include "wf_paths.h"
 
 using namespace wayfinder;
 using namespace wayfinder::server;

@@ -16,6 +16,7 @@
 #include <regex>
 #include <sstream>
 #include <thread>
+#include "wf_paths.h"
 
 using namespace std::chrono_literals;
 

@@ -18,6 +18,7 @@
 #include <thread>
 // clang-format off
 #include <httplib.h>
+#include "wf_paths.h"
 // clang-format on
 
 using namespace wayfinder;

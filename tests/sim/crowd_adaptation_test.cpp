@@ -10,6 +10,7 @@
 #include <wayfinder/slam/site_samples.h>
 #include <wayfinder/vision/person_adaptation.h>
 #include <wayfinder/vision/person_detector.h>
+#include "wf_paths.h"
 
 namespace ws = wayfinder::sim;
 namespace wm = wayfinder::map;

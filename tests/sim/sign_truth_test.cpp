@@ -7,6 +7,7 @@
 #include <wayfinder/sim/raster.h>
 #include <wayfinder/sim/scene.h>
 #include <wayfinder/sim/sign_truth.h>
+#include "wf_paths.h"
 
 namespace ws = wayfinder::sim;
 

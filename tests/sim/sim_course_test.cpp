@@ -7,6 +7,7 @@
 #include <sstream>
 #include <wayfinder/map/floorplan.h>
 #include <wayfinder/sim/sequence.h>
+#include "wf_paths.h"
 
 namespace ws = wayfinder::sim;
 namespace wm = wayfinder::map;

@@ -9,6 +9,7 @@
 #include <opencv2/imgproc.hpp>
 #include <wayfinder/map/floorplan.h>
 #include <wayfinder/sim/sequence.h>
+#include "wf_paths.h"
 
 namespace ws = wayfinder::sim;
 namespace wm = wayfinder::map;

@@ -10,6 +10,7 @@
 #include <wayfinder/io/tum_dataset.h>
 #include <wayfinder/map/floorplan.h>
 #include <wayfinder/sim/sequence.h>
+#include "wf_paths.h"
 
 namespace fs = std::filesystem;
 namespace ws = wayfinder::sim;

@@ -9,6 +9,7 @@
 #include <wayfinder/sim/scene.h>
 #include <wayfinder/sim/sensor.h>
 #include <wayfinder/vision/door_sign.h>
+#include "wf_paths.h"
 
 namespace ws = wayfinder::sim;
 

@@ -7,6 +7,7 @@
 #include <wayfinder/map/floorplan.h>
 #include <wayfinder/sim/trial.h>
 #include <wayfinder/sim/walker.h>
+#include "wf_paths.h"
 
 namespace ws = wayfinder::sim;
 namespace nav = wayfinder::nav;

@@ -9,6 +9,7 @@
 #include <wayfinder/core/error.h>
 #include <wayfinder/vision/person_adaptation.h>
 #include <wayfinder/vision/person_detector.h>
+#include "wf_paths.h"
 
 namespace wayfinder::vision {
 namespace {
