@@ -61,6 +61,8 @@ struct RouteCliOptions {
   int fill_minima = -1;
   int parallax_views = -1;
   double speed_min = -1.0, speed_max = -1.0;
+  std::string dp_speeds;  // "none" or a comma-separated list
+  double dp_speed_prior = -1.0;
   double photometric_yaw = -1.0, photometric_step = -1.0;
   std::vector<double> photometric_lateral, photometric_forward, photo_grid_lat, photo_grid_fwd;
   double startup_scale = -1.0, speed_min_prob = -1.0;
@@ -71,6 +73,26 @@ struct RouteCliOptions {
 
 void check(const std::string& why) {
   if (!why.empty()) throw wayfinder::InputError(why);
+}
+
+// "none" or comma-separated speeds (places per query frame).
+std::vector<float> parseSpeeds(const std::string& text) {
+  std::vector<float> v;
+  if (text == "none") return v;
+  size_t a = 0;
+  while (a <= text.size()) {
+    const size_t b = std::min(text.find(',', a), text.size());
+    const std::string item = text.substr(a, b - a);
+    char* end = nullptr;
+    const float x = std::strtof(item.c_str(), &end);
+    if (item.empty() || end != item.c_str() + item.size() || !std::isfinite(x)) {
+      throw wayfinder::InputError("--dp-speeds: '" + item +
+                                  "' is not a number (give none or e.g. 1.25,1.5)");
+    }
+    v.push_back(x);
+    a = b + 1;
+  }
+  return v;
 }
 
 wp::RouteLocalizerParams methodParams(const std::string& name, const RouteCliOptions& o) {
@@ -126,6 +148,8 @@ wp::RouteLocalizerParams methodParams(const std::string& name, const RouteCliOpt
   if (o.parallax_views >= 0) p.parallax_views = o.parallax_views;
   if (o.speed_min >= 0) p.speed_min = o.speed_min;
   if (o.speed_max >= 0) p.speed_max = o.speed_max;
+  if (!o.dp_speeds.empty()) p.seq.dp.speeds = parseSpeeds(o.dp_speeds);
+  if (o.dp_speed_prior >= 0) p.seq.dp.speed_prior = static_cast<float>(o.dp_speed_prior);
   if (o.photometric_yaw >= 0) p.photometric.yaw_half_range_deg = o.photometric_yaw;
   if (o.photometric_step > 0) p.photometric.yaw_step_deg = o.photometric_step;
   if (!o.photometric_lateral.empty()) p.photometric.lateral_m = o.photometric_lateral;
@@ -401,6 +425,11 @@ void addCommand_route(CLI::App& app) {
                   "fixes used for the speed estimate: probability at least this");
     c->add_option("--speed-min", opts->speed_min, "clamp of the online speed, places per frame");
     c->add_option("--speed-max", opts->speed_max, "clamp of the online speed, places per frame");
+    c->add_option("--dp-speeds", opts->dp_speeds,
+                  "more DP speed hypotheses, places per frame (comma-separated; none: the "
+                  "DP's speed only; default 1.25)");
+    c->add_option("--dp-speed-prior", opts->dp_speed_prior,
+                  "per-frame cost of a DP speed hypothesis per place/frame off the speed");
     c->add_option("--startup-penalty", opts->startup_scale,
                   "DP step penalty scale while the sequence window fills");
     c->add_option("--parallax-sampled", opts->parallax_sampled,

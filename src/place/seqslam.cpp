@@ -33,6 +33,12 @@ std::string DpParams::validate() const {
   if (!(speed >= 0.0f && speed <= 50.0f)) return "dp speed must be in [0, 50] places per frame";
   if (!(change_penalty >= 0.0f)) return "dp change_penalty must be >= 0";
   if (no_double_stop && max_step < 1) return "dp no_double_stop needs max_step >= 1";
+  for (float s : speeds) {
+    if (!(s >= 0.0f && s <= 50.0f)) return "dp speeds must be in [0, 50] places per frame";
+  }
+  if (!(speed_prior >= 0.0f)) return "dp speed_prior must be >= 0";
+  if (!speeds.empty() && (change_penalty > 0.0f || no_double_stop))
+    return "dp speeds need the plain place dp (no change_penalty, no no_double_stop)";
   return "";
 }
 
@@ -151,6 +157,19 @@ std::vector<float> dpSequenceCosts(const std::vector<const float*>& cols, int n,
   return prev;
 }
 
+std::vector<float> dpCostsOverSpeeds(const std::vector<const float*>& cols, int n,
+                                     const DpParams& p) {
+  std::vector<float> costs = dpSequenceCosts(cols, n, p);
+  for (float s : p.speeds) {
+    DpParams dp = p;
+    dp.speed = s;
+    const float prior = p.speed_prior * std::abs(s - p.speed);
+    const std::vector<float> c = dpSequenceCosts(cols, n, dp);
+    for (int i = 0; i < n; ++i) costs[i] = std::min(costs[i], c[i] + prior);
+  }
+  return costs;
+}
+
 std::vector<float> lineSequenceCosts(const std::vector<const float*>& cols, int n,
                                      const LineParams& p) {
   WF_ASSERT(!cols.empty() && n > 0, "line search needs at least one column and one place");
@@ -197,7 +216,7 @@ const std::vector<float>& SequenceMatcher::push(const std::vector<float>& differ
   std::vector<const float*> cols;
   cols.reserve(window_.size());
   for (const auto& c : window_) cols.push_back(c.data());
-  costs_ = params_.use_dp ? dpSequenceCosts(cols, n_, params_.dp)
+  costs_ = params_.use_dp ? dpCostsOverSpeeds(cols, n_, params_.dp)
                           : lineSequenceCosts(cols, n_, params_.line);
   return costs_;
 }

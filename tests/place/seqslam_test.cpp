@@ -118,6 +118,48 @@ TEST(SeqSlam, DpSpeedModelFollowsSlowWalker) {
   EXPECT_FLOAT_EQ(m.params().dp.speed, 0.5f);
 }
 
+// A walker a third faster than the recording (steps 1, 1, 2, ...) and a decoy valley that
+// starts with it but advances one place per frame (3 places behind at the end): at speed 1 the step
+// penalty (3 per extra place) holds the match on the decoy; with a 1.25 hypothesis (a step of 2
+// costs half the penalty, plus the hypothesis's prior) the walker's path is cheaper.
+TEST(SeqSlam, FasterSpeedHypothesisFollowsFastWalker) {
+  const int n = 80, frames = 10;
+  std::vector<std::vector<float>> cols(frames, std::vector<float>(n, 3.0f));
+  std::vector<int> walker = {20}, decoy;
+  for (int k = 1; k < frames; ++k) walker.push_back(walker.back() + (k % 3 == 0 ? 2 : 1));
+  for (int k = 0; k < frames; ++k) {
+    decoy.push_back(walker.back() - 3 - (frames - 1 - k));
+    cols[k][decoy.back()] = 2.0f;
+    cols[k][walker[k]] = 1.0f;  // the first three frames' cells are shared
+  }
+  std::vector<const float*> ptrs;
+  for (const auto& c : cols) ptrs.push_back(c.data());
+  DpParams one;
+  one.speeds.clear();
+  std::vector<float> c = dpCostsOverSpeeds(ptrs, n, one);
+  EXPECT_EQ(std::min_element(c.begin(), c.end()) - c.begin(), decoy.back());
+  EXPECT_NEAR(c[walker.back()], 1.0f + 3 * 3.0f / frames, 1e-4f);  // three steps of 2
+  DpParams fast = one;
+  fast.speeds = {1.25f};
+  fast.speed_prior = 0.4f;
+  c = dpCostsOverSpeeds(ptrs, n, fast);
+  EXPECT_EQ(std::min_element(c.begin(), c.end()) - c.begin(), walker.back());
+  EXPECT_NEAR(c[walker.back()], 1.0f + 3 * 1.5f / frames + 0.4f * 0.25f, 1e-4f);
+  EXPECT_NEAR(c[decoy.back()], (3 * 1.0f + 7 * 2.0f) / frames, 1e-4f);  // speed 1, no prior
+  // A prior large enough keeps the recording speed; invalid hypotheses are input errors.
+  fast.speed_prior = 10.0f;
+  c = dpCostsOverSpeeds(ptrs, n, fast);
+  EXPECT_EQ(std::min_element(c.begin(), c.end()) - c.begin(), decoy.back());
+  fast.speeds = {-1.0f};
+  EXPECT_FALSE(fast.validate().empty());
+  fast.speeds = {1.25f};
+  fast.speed_prior = -1.0f;
+  EXPECT_FALSE(fast.validate().empty());
+  fast.speed_prior = 0.4f;
+  fast.change_penalty = 1.0f;
+  EXPECT_FALSE(fast.validate().empty());
+}
+
 TEST(SeqSlam, LineSearchFindsConstantVelocity) {
   std::vector<int> path;
   for (int k = 0; k < 10; ++k) path.push_back(100 + k);

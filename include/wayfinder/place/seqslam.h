@@ -29,6 +29,14 @@ struct DpParams {
   /// is small), normalized units; 0 with no_double_stop false: the plain place DP.
   float change_penalty = 0.0f;
   bool no_double_stop = false;  ///< forbid two zero steps in a row (speed ratio >= 1/2)
+  /// More speed hypotheses (places per query frame) for the plain place DP: the DP is run
+  /// once per hypothesis as well as at `speed`, and each place keeps its cheapest, a
+  /// hypothesis paying speed_prior per frame and per place per frame of |s - speed| (a walker
+  /// steadily faster than the recording is then not held behind by the step penalty).
+  /// Empty: `speed` only. Default: one faster hypothesis, 1.25 (a walker 25% faster than
+  /// the surveyor lagged 2-3 places behind; see docs/route_localization.md, round 7).
+  std::vector<float> speeds = {1.25f};
+  float speed_prior = 0.4f;  ///< see speeds, normalized units per frame
   /// Empty when valid; otherwise what is wrong.
   std::string validate() const;
 };
@@ -41,6 +49,12 @@ struct DpParams {
 /// last step) and a step change costs change_penalty per place.
 std::vector<float> dpSequenceCosts(const std::vector<const float*>& cols, int n,
                                    const DpParams& params, std::vector<int>* path = nullptr);
+
+/// dpSequenceCosts() at params.speed and at each of params.speeds (that hypothesis's cost
+/// plus params.speed_prior * |s - params.speed|), the cheapest per end place: the online
+/// matcher's costs.
+std::vector<float> dpCostsOverSpeeds(const std::vector<const float*>& cols, int n,
+                                     const DpParams& params);
 
 /// Constant-velocity line search parameters (plain SeqSLAM).
 struct LineParams {
