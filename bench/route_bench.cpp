@@ -77,11 +77,15 @@ wp::Route makeCameraRoute(int n) {
   return r;
 }
 
+// views: the parallax scan's neighbour views each side (kDefaultViews: the default's);
+// kPhotometric: the default with the photometric refinement.
+constexpr int kDefaultViews = -1, kPhotometric = -2;
+
 void run(benchmark::State& state, bool improved, bool wide, bool camera = false,
-         bool parallax = true, bool sampled_votes = true, int views = 0) {
+         bool parallax = true, bool sampled_votes = true, int views = kDefaultViews) {
   const int n = static_cast<int>(state.range(0));
   wp::Route route = camera ? makeCameraRoute(n) : makeRoute(n, wide);
-  if (views > 0) {
+  if (camera) {
     // Recorded camera poses (a straight route, a place per metre) for the multi-view fit.
     for (int i = 0; i < n; ++i) {
       route.places[i].p_world = Eigen::Vector3d(0.0, 0.0, static_cast<double>(i));
@@ -92,8 +96,8 @@ void run(benchmark::State& state, bool improved, bool wide, bool camera = false,
       improved ? wp::RouteLocalizerParams{} : wp::RouteLocalizerParams::plainSeqSlam();
   params.parallax_heading = parallax;
   params.parallax.sampled_votes = sampled_votes;
-  params.parallax_views = std::max(views, 0);
-  params.photometric.enabled = views < 0;
+  if (views >= 0) params.parallax_views = views;
+  params.photometric.enabled = views == kPhotometric;
   wp::RouteLocalizer loc(route, params);
   std::vector<cv::Mat> queries;
   if (camera) {
@@ -139,13 +143,14 @@ void BM_ImprovedRotationOnly_640x480_hfov120(benchmark::State& s) {
   run(s, true, true, true, false);
 }
 
-// The parallax scan fitting one pose to the matched place's view and its two neighbours'.
-void BM_ImprovedMultiView_640x480_hfov120(benchmark::State& s) {
-  run(s, true, true, true, true, true, 1);
+// The parallax scan fitting the matched place's view only (the default up to round 6; the
+// default now also fits its two neighbours' views).
+void BM_ImprovedSingleView_640x480_hfov120(benchmark::State& s) {
+  run(s, true, true, true, true, true, 0);
 }
 // With the photometric refinement of the parallax heading (off by default).
 void BM_ImprovedPhotometric_640x480_hfov120(benchmark::State& s) {
-  run(s, true, true, true, true, true, -1);
+  run(s, true, true, true, true, true, kPhotometric);
 }
 
 // The parallax scan with each candidate view resampled and differentiated (no sampled votes).
@@ -163,7 +168,7 @@ BENCHMARK(BM_PlainSeqSlam_320x240)->ROUTE_SIZES;
 BENCHMARK(BM_Improved_640x480_hfov120)->ROUTE_SIZES;
 BENCHMARK(BM_ImprovedRotationOnly_640x480_hfov120)->ROUTE_SIZES;
 BENCHMARK(BM_ImprovedExactParallax_640x480_hfov120)->ROUTE_SIZES;
-BENCHMARK(BM_ImprovedMultiView_640x480_hfov120)->ROUTE_SIZES;
+BENCHMARK(BM_ImprovedSingleView_640x480_hfov120)->ROUTE_SIZES;
 BENCHMARK(BM_ImprovedPhotometric_640x480_hfov120)->ROUTE_SIZES;
 BENCHMARK(BM_DescribeOnly_640x480_hfov120)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_PlainSeqSlam_640x480_hfov120)->ROUTE_SIZES;

@@ -66,7 +66,8 @@ struct RouteCliOptions {
   double photometric_yaw = -1.0, photometric_step = -1.0;
   std::vector<double> photometric_lateral, photometric_forward, photo_grid_lat, photo_grid_fwd;
   double startup_scale = -1.0, speed_min_prob = -1.0;
-  std::vector<double> parallax_lateral, parallax_forward;
+  std::vector<double> parallax_lateral, parallax_forward, multi_forward;
+  int multi_top = -1;
   bool no_depth = false;
   std::string methods;  // eval: comma-separated list instead of the default pair
 };
@@ -142,6 +143,8 @@ wp::RouteLocalizerParams methodParams(const std::string& name, const RouteCliOpt
   if (o.parallax_sampled >= 0) p.parallax.sampled_votes = o.parallax_sampled != 0;
   if (!o.parallax_lateral.empty()) p.parallax.lateral_m = o.parallax_lateral;
   if (!o.parallax_forward.empty()) p.parallax.forward_m = o.parallax_forward;
+  if (!o.multi_forward.empty()) p.parallax.multi_forward_m = o.multi_forward;
+  if (o.multi_top >= 0) p.parallax.multi_top = o.multi_top;
   if (o.photometric >= 0) p.photometric.enabled = o.photometric != 0;
   if (o.full_scan >= 0) p.full_heading_scan = o.full_scan != 0;
   if (o.fill_minima >= 0) p.heading_fill_minima = o.fill_minima;
@@ -217,6 +220,7 @@ void runFollow(const RouteCliOptions& o) {
       if (f.parallax) {
         j["rotation_heading_deg"] = f.rotation_heading_deg;
         j["lateral_m"] = f.lateral_m;
+        j["forward_m"] = f.forward_m;
       }
       if (f.photometric) j["parallax_heading_deg"] = f.parallax_heading_deg;
       // Ground truth, when the query has poses (rendered or TUM folders).
@@ -444,6 +448,13 @@ void addCommand_route(CLI::App& app) {
     c->add_option("--parallax-forward", opts->parallax_forward,
                   "parallax scan: forward offsets tried, m (list)")
         ->delimiter(',');
+    c->add_option("--parallax-multi-forward", opts->multi_forward,
+                  "multi-view parallax scan: forward offsets of the views' mean cost, m (list; "
+                  "default: the grid's)")
+        ->delimiter(',');
+    c->add_option("--parallax-multi-top", opts->multi_top,
+                  "multi-view parallax scan: grid rows of the first view kept for the views' "
+                  "mean cost (0: all)");
     c->add_option("--photometric", opts->photometric,
                   "1: refine the parallax heading against the place's grey thumbnail; 0: keep "
                   "the HOG heading (default)");

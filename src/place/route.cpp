@@ -405,6 +405,11 @@ std::string ParallaxScanParams::validate() const {
   if (!(soft_yaw >= 0.0 && soft_yaw <= 10.0)) return "parallax soft yaw must be in [0, 10]";
   if (!(lateral_step_m >= 0.0 && lateral_step_m <= 2.0))
     return "parallax lateral step must be in [0, 2] m";
+  for (double v : multi_forward_m) {
+    if (!std::isfinite(v) || std::abs(v) > 5.0)
+      return "parallax multi-view forward offsets must be in [-5, 5] m";
+  }
+  if (multi_top < 0) return "parallax multi_top must be >= 0";
   return "";
 }
 
@@ -696,33 +701,50 @@ ParallaxHeading parallaxHeading(QueryLevels& levels, const RouteGeometry& g, con
     // Several views: the grid on the first view alone, then the views' mean cost at each
     // offset's best yaw and its two neighbours (the first view's cost is ambiguous along
     // yaw-offset valleys; the others tell the offsets apart), about a third of the grid.
-    std::vector<float> c0(2 * half + 1);
+    // With multi_top, only the cheapest grid rows (at their best yaw) go on; with
+    // multi_forward_m, each goes on at those forward offsets (the first view's cost there is
+    // computed as needed).
+    struct Row {
+      float c0best;
+      double lat, fwd;
+      int kbest;
+      std::vector<float> c0;
+    };
+    std::vector<Row> rows;
     for (double fwd : params.forward_m) {
       for (double lat : params.lateral_m) {
+        Row row{0.0f, lat, fwd, 0, std::vector<float>(2 * half + 1)};
         bool found = false;
-        int kbest = 0;
         iz_cur = &izs[0];
         place_hog = views[0].hog;
         for (int k = -half; k <= half; ++k) {
-          c0[k + half] = view_cost(yaw0_deg + k * params.yaw_step_deg, lat, fwd);
-          if (std::isfinite(c0[k + half]) && (!found || c0[k + half] < c0[kbest + half])) {
-            kbest = k;
+          const float c = view_cost(yaw0_deg + k * params.yaw_step_deg, lat, fwd);
+          row.c0[k + half] = c;
+          if (std::isfinite(c) && (!found || c < row.c0best)) {
+            row.kbest = k;
+            row.c0best = c;
             found = true;
           }
         }
-        if (!found) continue;
-        for (int k = std::max(-half, kbest - 1); k <= std::min(half, kbest + 1); ++k) {
-          if (!std::isfinite(c0[k + half])) continue;
+        if (found) rows.push_back(std::move(row));
+      }
+    }
+    if (params.multi_top > 0 && static_cast<int>(rows.size()) > params.multi_top) {
+      std::stable_sort(rows.begin(), rows.end(),
+                       [](const Row& a, const Row& b) { return a.c0best < b.c0best; });
+      rows.resize(params.multi_top);
+    }
+    for (const Row& row : rows) {
+      const std::vector<double> fwds =
+          params.multi_forward_m.empty() ? std::vector<double>{row.fwd} : params.multi_forward_m;
+      for (double fwd : fwds) {
+        for (int k = std::max(-half, row.kbest - 1); k <= std::min(half, row.kbest + 1); ++k) {
+          const bool grid = fwd == row.fwd;
+          if (grid && !std::isfinite(row.c0[k + half])) continue;
           const double yaw = yaw0_deg + k * params.yaw_step_deg;
-          const float c = cost(yaw, lat, fwd, c0[k + half]);
-          if (std::isfinite(c) && (!best.valid || c < best.cost)) {
-            best.valid = true;
-            best.cost = c;
-            best.yaw_deg = yaw;
-            best.lateral_m = lat;
-            best.forward_m = fwd;
-          }
-          profile[k + half] = std::min(profile[k + half], c);
+          const float c = cost(yaw, row.lat, fwd, grid ? row.c0[k + half] : -1.0f);
+          keepIfBetter(&best, c, yaw, row.lat, fwd);
+          if (std::isfinite(c)) profile[k + half] = std::min(profile[k + half], c);
         }
       }
     }

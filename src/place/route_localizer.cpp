@@ -280,6 +280,7 @@ RouteLocalizer::HeadingFit RouteLocalizer::fitHeading(std::vector<std::vector<fl
     fit.parallax_heading_deg = best.yaw_deg;
     fit.parallax = true;
     fit.lateral_m = best.lateral_m;
+    fit.forward_m = best.forward_m;
     fit.cost = best.cost;
     const RouteGeometry& g = route_.geom;
     if (params_.photometric.enabled && !route_.thumbs.empty()) {
@@ -321,6 +322,7 @@ void RouteLocalizer::heading(std::vector<std::vector<float>>& q, QueryLevels* le
   fix.photometric = chosen.photometric;
   fix.parallax_heading_deg = chosen.parallax_heading_deg;
   fix.lateral_m = chosen.lateral_m;
+  fix.forward_m = chosen.forward_m;
   fix.heading_cost = chosen.cost;
   fix.heading_range_deg = headingRange(q);
   if (levels) {
@@ -376,6 +378,7 @@ RouteFix RouteLocalizer::headingAt(const cv::Mat& image, int place) {
   fix.photometric = f.photometric;
   fix.parallax_heading_deg = f.parallax_heading_deg;
   fix.lateral_m = f.lateral_m;
+  fix.forward_m = f.forward_m;
   fix.heading_cost = f.cost;
   return fix;
 }

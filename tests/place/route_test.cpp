@@ -558,8 +558,29 @@ TEST(RouteHeading, MultiViewParallaxFitsOnePoseToNeighbouringViews) {
   const RouteFix g = loc.headingAt(q, 1);
   EXPECT_GT(std::abs(f.heading_deg - 6.0) + std::abs(f.lateral_m - 0.3),
             std::abs(g.heading_deg - 6.0) + std::abs(g.lateral_m - 0.3));
+  // Forward offsets: the views' mean cost is also tried half a metre ahead and behind the
+  // grid (parallax.multi_forward_m, the default) around the first view's 3 cheapest grid rows
+  // (multi_top): a walker half-way to the next place is found there, with the turn; with
+  // the grid's forward offset only (round 6) the fit cannot move ahead.
+  const cv::Mat ahead = corridor.render(wide, -8.0, Eigen::Vector3d(-0.2, 0.0, 1.5), nullptr);
+  const RouteFix h = loc.headingAt(ahead, 1);
+  ASSERT_TRUE(h.parallax);
+  EXPECT_NEAR(h.forward_m, 0.5, 1e-9);
+  EXPECT_NEAR(h.heading_deg, 8.0, 2.0);
+  RouteLocalizerParams grid_only = lp;
+  grid_only.parallax.multi_forward_m.clear();
+  grid_only.parallax.multi_top = 0;
+  RouteLocalizer round6(r, grid_only);
+  round6.setQueryCamera(wide);
+  EXPECT_NEAR(round6.headingAt(ahead, 1).forward_m, 0.0, 1e-9);
   RouteLocalizerParams bad;
   bad.parallax_views = -1;
+  EXPECT_FALSE(bad.validate().empty());
+  bad = RouteLocalizerParams{};
+  bad.parallax.multi_top = -1;
+  EXPECT_FALSE(bad.validate().empty());
+  bad = RouteLocalizerParams{};
+  bad.parallax.multi_forward_m = {6.0};
   EXPECT_FALSE(bad.validate().empty());
 }
 

@@ -153,6 +153,13 @@ struct ParallaxScanParams {
   /// the offsets): weights exp(-(c - c_min) / (soft_yaw * c_min)); 0: the best candidate's
   /// yaw with a parabolic sub-step.
   double soft_yaw = 0.0;
+  /// Several views (parallaxHeading() with more than one view): the forward offsets tried in
+  /// the views' mean cost, around each kept grid candidate (the grid itself, on the first view,
+  /// is at forward_m); empty: forward_m only (round 6's multi-view fit).
+  std::vector<double> multi_forward_m = {-0.5, 0.0, 0.5};
+  /// Several views: only this many (lateral, forward) grid rows of the first view, the
+  /// cheapest at their best yaw, go on to the views' mean cost; 0: all (round 6).
+  int multi_top = 3;
   /// Empty when valid; otherwise what is wrong.
   std::string validate() const;
 };

@@ -59,8 +59,10 @@ struct RouteLocalizerParams {
   /// fraction.
   float heading_fit_margin = 0.0f;
   /// The parallax scan fits one pose to the heading place's view and to this many
-  /// neighbours' each side (their recorded camera poses known), the mean cost of the views.
-  int parallax_views = 0;
+  /// neighbours' each side (their recorded camera poses known), the mean cost of the views
+  /// (with parallax.multi_forward_m / multi_top); 0: the heading place's view only (the
+  /// default up to round 6).
+  int parallax_views = 1;
   int prob_radius = 2;          ///< belief summed over +-this many places for "probability"
   bool start_at_first = false;  ///< prior: the walker starts at the first place (route start)
   int start_spread = 3;         ///< with start_at_first: prior uniform over this many places
@@ -97,6 +99,7 @@ struct RouteFix {
   bool photometric = false;           ///< ... refined photometrically
   double parallax_heading_deg = 0.0;  ///< the parallax scan's heading (before refinement)
   double lateral_m = 0.0;             ///< with parallax: estimated offset right of the route
+  double forward_m = 0.0;             ///< with parallax: estimated offset ahead of the place
   float heading_cost = 0.0f;          ///< HOG difference of the heading's best fit
   double process_ms = 0.0;            ///< wall time of process() for this frame, ms
 };
@@ -155,7 +158,7 @@ class RouteLocalizer {
   // The heading fitted to one place's view: rotation scan, then the parallax-aware scan.
   struct HeadingFit {
     bool valid = false;
-    double heading_deg = 0.0, rotation_heading_deg = 0.0, lateral_m = 0.0;
+    double heading_deg = 0.0, rotation_heading_deg = 0.0, lateral_m = 0.0, forward_m = 0.0;
     double parallax_heading_deg = 0.0;
     bool parallax = false, photometric = false;
     float cost = std::numeric_limits<float>::infinity();  // HOG difference of the best fit
