@@ -421,6 +421,9 @@ void addCommand_slam(CLI::App& app) {
   cmd->add_option("--close-depth", o->tuning.tracker.close_depth_m,
                   "points nearer than this are trusted for keyframe decisions, m")
       ->capture_default_str();
+  cmd->add_option("--min-init-points", o->tuning.tracker.min_init_points,
+                  "keypoints with depth (not dynamic) a frame needs to start the map")
+      ->capture_default_str();
   cmd->add_option("--occlusion-aware", o->tuning.tracker.occlusion_aware,
                   "map points behind a moving object on the dynamic mask are occluded: "
                   "counted as visible only when found (0: always counted, as before)")

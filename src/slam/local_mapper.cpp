@@ -101,8 +101,12 @@ KeyFrameId LocalMapper::insertKeyFrame(Frame* frame) {
     map_.addObservation(p, id, static_cast<int>(i));
   }
   // Points from depth for unmatched keypoints: all close ones, and at least the closest
-  // min_depth_points even when farther; a new segment's first keyframe has nothing else to
-  // track against, so it takes every depth point (up to max_new_depth_points).
+  // min_depth_points even when farther; the map's first keyframe and a new segment's first
+  // have nothing else to track against, so they take every depth point (up to
+  // max_new_depth_points). (The map's first took only the closest 100 before: in a view whose
+  // depth lies beyond close_depth_m, e.g. a station's floor 3.6-5 m ahead, the map started
+  // with 100 points on the nearest floor, which the walk leaves first.)
+  const bool starts_map = frame->new_segment || frame->ref_kf == kNoId;
   std::vector<int> cand;
   for (size_t i = 0; i < f.size(); ++i)
     if (f.depth[i] > 0 && !f.dynamic[i] && map_.keyFrame(id)->points[i] == kNoId)
@@ -113,7 +117,7 @@ KeyFrameId LocalMapper::insertKeyFrame(Frame* frame) {
   for (int i : cand) {
     if (made >= params_.mapper.max_new_depth_points) break;
     if (f.depth[i] > params_.tracker.close_depth_m && made >= params_.mapper.min_depth_points &&
-        !frame->new_segment)
+        !starts_map)
       break;
     const Eigen::Vector2d& uv = f.undist[i];
     const double z = f.depth[i];

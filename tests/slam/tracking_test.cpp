@@ -184,6 +184,27 @@ TEST(Tracking, DynamicMaskKeepsFeaturesOutOfTheMap) {
   EXPECT_EQ(left, 0);
 }
 
+// A view whose depth all lies beyond close_depth_m (a station's floor 3.6-5 m ahead): the
+// map's first keyframe maps every keypoint with depth, as a new segment's first does; it took
+// only the closest min_depth_points (100) before, and a walk leaves those first.
+TEST(Tracking, FirstKeyFrameMapsEveryDepthPointBeyondCloseDepth) {
+  const auto& r = sequence();
+  SlamParams p;
+  p.tracker.close_depth_m = 0.5;  // nearer than anything in the box room
+  SlamSystem slam(p, PinholeCamera{});
+  const FrameResult first = slam.process(input(0, r.rgb[0], r.depth[0]));
+  ASSERT_TRUE(first.tracked);
+  EXPECT_GT(first.depth_features, 2 * p.mapper.min_depth_points);
+  EXPECT_EQ(first.inliers, first.depth_features);
+  // Later keyframes still take the closest min_depth_points beyond close depth.
+  for (int i = 1; i < 30; ++i) {
+    const FrameResult f = slam.process(input(i, r.rgb[i], r.depth[i]));
+    ASSERT_TRUE(f.tracked) << i;
+  }
+  EXPECT_LE(slam.stats().mapper.points_from_depth,
+            first.inliers + p.mapper.min_depth_points * (slam.stats().keyframes_made - 1));
+}
+
 namespace {
 
 // From the second frame on, the left third of the image is "a person passing in front": the

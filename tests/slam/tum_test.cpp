@@ -49,7 +49,8 @@ TEST(TumClip, TracksEveryFrameWithCentimetreAccuracy) {
 
 // While the map is young (sync_keyframes, 8 by default) tracking waits for each keyframe's
 // mapping, so a threaded run's first keyframes are the sequential run's, pose for pose: the
-// clip's first 45 frames make 8 keyframes (0, 1, 2, 4, 7, 12, 25, 41).
+// clip's first 45 frames make 7 keyframes (0, 1, 2, 4, 7, 12, 22; 8 before the map's first
+// keyframe took every depth point, not only those within close_depth_m).
 TEST(TumClip, ThreadedRunMapsItsYoungMapLikeTheSequentialRun) {
   WF_REQUIRE_DATA("tum_fr3_sitting_static_short");
   const auto ds = io::TumDataset::open(data_path);
@@ -60,7 +61,7 @@ TEST(TumClip, ThreadedRunMapsItsYoungMapLikeTheSequentialRun) {
   const auto sequential = slam::runSlam(ds, p, o);
   p.threaded = true;
   const auto threaded = slam::runSlam(ds, p, o);
-  EXPECT_EQ(threaded.stats.keyframes_made, 8);
+  EXPECT_EQ(threaded.stats.keyframes_made, 7);
   ASSERT_EQ(threaded.stats.keyframes_made, sequential.stats.keyframes_made);
   ASSERT_EQ(threaded.trajectory.size(), sequential.trajectory.size());
   for (size_t i = 0; i < threaded.trajectory.size(); ++i)

@@ -19,7 +19,11 @@ struct PoseOptimizerParams {
 
 /// Frame-to-local-map tracking.
 struct TrackerParams {
-  int min_init_points = 300;          ///< keypoints with depth needed to start the map
+  /// Keypoints with depth needed to start the map (as min_reinit_points for a new segment).
+  /// 300 before: the extractor reserves 30 % of 1000 features for keypoints with depth when
+  /// a frame is short of them, and such frames (a library whose shelves lie beyond the
+  /// sensor's range) gave 277-299, so the map waited for a person to walk close.
+  int min_init_points = 200;
   double motion_window_px = 15.0;     ///< search radius from the constant-velocity guess, px
   double local_map_window_px = 4.0;   ///< search radius when projecting the local map, px
   int max_descriptor_distance = 100;  ///< Hamming bits accepted when projecting
