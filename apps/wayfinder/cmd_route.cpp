@@ -433,7 +433,8 @@ void addCommand_route(CLI::App& app) {
                   "more DP speed hypotheses, places per frame (comma-separated; none: the "
                   "DP's speed only; default 1.25)");
     c->add_option("--dp-speed-prior", opts->dp_speed_prior,
-                  "per-frame cost of a DP speed hypothesis per place/frame off the speed");
+                  "per-frame cost of a DP speed hypothesis per place/frame off the speed")
+        ->check(CLI::NonNegativeNumber);
     c->add_option("--startup-penalty", opts->startup_scale,
                   "DP step penalty scale while the sequence window fills");
     c->add_option("--parallax-sampled", opts->parallax_sampled,
@@ -454,7 +455,8 @@ void addCommand_route(CLI::App& app) {
         ->delimiter(',');
     c->add_option("--parallax-multi-top", opts->multi_top,
                   "multi-view parallax scan: grid rows of the first view kept for the views' "
-                  "mean cost (0: all)");
+                  "mean cost (0: all)")
+        ->check(CLI::NonNegativeNumber);
     c->add_option("--photometric", opts->photometric,
                   "1: refine the parallax heading against the place's grey thumbnail; 0: keep "
                   "the HOG heading (default)");
