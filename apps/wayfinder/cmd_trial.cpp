@@ -28,7 +28,8 @@ struct TrialArgs {
   int people = 5, n = 20, sign_every = 2, slam_restart_after = 3;
   uint64_t seed = 1;
   double fps = 10, max_time = 0, min_m = 8, max_m = 30, veer = 6, speed = 1.0, lane_lead = 0.8,
-         lane_length = 2.5, obstacle_memory = 0;
+         lane_length = 2.5, obstacle_memory = 0, route_clearance = 0, cane_sweep = 0,
+         beyond_goal = 0.5;
   bool json = false, ignore = false, no_events = false;
 };
 
@@ -45,6 +46,10 @@ ws::TrialParams params(const TrialArgs& a) {
   p.walker.veer_deg = a.veer;
   p.walker.speed_mps = a.speed;
   p.walker.follow = !a.ignore;
+  p.walker.sweep_half_width_m = a.cane_sweep;
+  p.obstacles.beyond_goal_m = a.beyond_goal;
+  p.route.clearance_m = a.route_clearance;
+  p.route.clearance_min_m = std::min(p.route.clearance_min_m, a.route_clearance);
   if (a.obstacles != "on" && a.obstacles != "off")
     throw wayfinder::InputError("--obstacles must be on or off");
   p.obstacles.enabled = a.obstacles == "on";
@@ -240,6 +245,16 @@ void common(CLI::App* c, TrialArgs* a) {
   c->add_option("--veer", a->veer, "walker veer, deg (1 sigma)")->capture_default_str();
   c->add_option("--speed", a->speed, "walker mean speed, m/s")->capture_default_str();
   c->add_flag("--ignore", a->ignore, "the walker ignores every instruction (walks straight on)");
+  c->add_option(
+       "--cane-sweep", a->cane_sweep,
+       "the walker's cane touches obstacles this close to its walking line ahead of the "
+       "body, m (0: a probe along the line alone; 0.3: a two-point-touch sweep 5 cm wider than the "
+       "body)")
+      ->capture_default_str();
+  c->add_option("--route-clearance", a->route_clearance,
+                "the route keeps this far from walls and the plan's obstacles where there is room, "
+                "m (0: the graph's straight edges; 0.6: what a user expects)")
+      ->capture_default_str();
   c->add_option("--obstacles", a->obstacles,
                 "on: a chest depth camera -> obstacle pipeline -> hazard warnings and "
                 "stop/veer cues (issue 9); off: none")
@@ -255,6 +270,10 @@ void common(CLI::App* c, TrialArgs* a) {
   c->add_option("--return-veers", a->return_veers,
                 "with --obstacles on: on = veer cues also to turn back toward the route when "
                 "straight on is free; off = only to get round something")
+      ->capture_default_str();
+  c->add_option("--beyond-goal", a->beyond_goal,
+                "with --obstacles on: hazards farther than the destination by more than this are "
+                "not warned of or stopped for, m (negative: all are)")
       ->capture_default_str();
   c->add_option("--obstacle-memory", a->obstacle_memory,
                 "obstacles seen in the last this many seconds still block the plan once out of "

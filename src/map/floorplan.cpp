@@ -241,6 +241,17 @@ double FloorPlan::distanceToWall(int floor, const Vec2& p) const {
   return best;
 }
 
+double FloorPlan::distanceToObstacle(int floor, const Vec2& p) const {
+  double best = std::numeric_limits<double>::infinity();
+  for (const auto& o : floors_.at(floor).obstacles) {
+    const auto& fp = o.footprint;
+    if (fp.size() >= 3 && pointInPolygon(p, fp)) return 0.0;
+    for (size_t i = 0; i < fp.size(); ++i)
+      best = std::min(best, pointSegmentDistance(p, fp[i], fp[(i + 1) % fp.size()]));
+  }
+  return best;
+}
+
 bool FloorPlan::lineOfSight(int floor, const Vec2& p, const Vec2& q, bool through_doors) const {
   const auto& doors = floors_.at(floor).doors;
   for (const auto& s : segments_.at(floor)) {

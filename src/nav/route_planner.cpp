@@ -4,6 +4,7 @@
 #include <cctype>
 #include <cmath>
 #include <limits>
+#include <numbers>
 #include <queue>
 #include <set>
 #include <wayfinder/core/error.h>
@@ -52,6 +53,12 @@ std::string RoutePlannerParams::validate() const {
   if (entry_candidates < 1) return "entry_candidates must be >= 1";
   if (!(stairs_extra_m >= 0)) return "stairs_extra_m must be >= 0";
   if (!(landmark_corridor_m >= 0)) return "landmark_corridor_m must be >= 0";
+  if (!(clearance_m >= 0) || !(clearance_min_m >= 0) ||
+      (clearance_m > 0 && clearance_min_m > clearance_m))
+    return "need 0 <= clearance_min_m <= clearance_m (or clearance_m = 0: off)";
+  if (!(clearance_band_m > 0)) return "clearance_band_m must be > 0";
+  if (!(clearance_bend_deg > 0 && clearance_bend_deg < 90))
+    return "clearance_bend_deg must be in (0, 90)";
   return {};
 }
 
@@ -208,6 +215,7 @@ Route RoutePlanner::buildRoute(const PlanPose& from, const std::vector<int>& pat
     r.waypoints.push_back(w);
   }
   if (r.waypoints.size() == 1) r.waypoints.push_back(r.waypoints.front());
+  if (p_.clearance_m > 0) keepClearance(&r);
 
   // Landmarks: signed doors and named places near the route, on the floors it visits.
   // One landmark per spoken name, whatever its case ("EXIT" on a sign, "Exit" as a place).
@@ -269,6 +277,137 @@ Route RoutePlanner::buildRoute(const PlanPose& from, const std::vector<int>& pat
   addForeignAreas(&r, dest);
   r.finalize();
   return r;
+}
+
+namespace {
+
+// Douglas-Peucker: indices of pts kept within tol of the polyline (first and last always).
+void simplify(const std::vector<Eigen::Vector2d>& pts, size_t i, size_t j, double tol,
+              std::vector<size_t>* keep) {
+  double worst = -1;
+  size_t at = i;
+  for (size_t k = i + 1; k < j; ++k) {
+    const double d = map::pointSegmentDistance(pts[k], pts[i], pts[j]);
+    if (d > worst) {
+      worst = d;
+      at = k;
+    }
+  }
+  if (worst <= tol) return;
+  simplify(pts, i, at, tol, keep);
+  keep->push_back(at);
+  simplify(pts, at, j, tol, keep);
+}
+
+}  // namespace
+
+void RoutePlanner::keepClearance(Route* r) const {
+  // Each edge a -> b is a lateral offset profile o(s) over stations every ds along it. The
+  // offset changes by at most one step (slope tan(bend / 2)) per station, so two pieces meet
+  // at most at clearance_bend_deg; it is 0 at both ends. A dynamic programme picks the
+  // profile that minimises the squared clearance deficit (required clearance: clearance_m,
+  // tapering to 0 within clearance_m of the ends) plus a small cost per sideways step (so it
+  // holds an offset between obstacles rather than weaving back to the edge), never through a place
+  // nearer than clearance_min_m (tapered too) to a wall or obstacle.
+  constexpr double kDs = 0.1;         // station spacing, m
+  constexpr double kStepCost = 0.01;  // per sideways step: straight runs, not a wiggle
+  constexpr double kOffCost = 0.001;  // per metre off the edge, per metre along it (ties)
+  constexpr double kDeficitM = 0.05;  // deficit cost ((deficit / this)^2 per metre)
+  const double c = p_.clearance_m;
+  const double dq = kDs * std::tan(0.5 * p_.clearance_bend_deg * std::numbers::pi / 180.0);
+  const int J = static_cast<int>(std::floor(p_.clearance_band_m / dq));
+  std::vector<RouteWaypoint> out;
+  out.push_back(r->waypoints.front());
+  for (size_t i = 0; i + 1 < r->waypoints.size(); ++i) {
+    const RouteWaypoint& wa = r->waypoints[i];
+    const RouteWaypoint& wb = r->waypoints[i + 1];
+    const Eigen::Vector2d a = wa.p, b = wb.p;
+    const double len = (b - a).norm();
+    const int f = wa.floor;
+    auto finish = [&] { out.push_back(wb); };
+    if (wa.floor != wb.floor || f < 0 || f >= static_cast<int>(plan_.floors().size()) ||
+        len < 2 * c + 2 * kDs) {
+      finish();
+      continue;
+    }
+    const Eigen::Vector2d t = (b - a) / len, n(-t.y(), t.x());
+    const int K = static_cast<int>(std::ceil(len / kDs));
+    const double ds = len / K;
+    auto clearance = [&](const Eigen::Vector2d& q) {
+      return std::min(plan_.distanceToWall(f, q), plan_.distanceToObstacle(f, q));
+    };
+    auto required = [&](int k) { return std::min(c, std::min(k * ds, len - k * ds)); };
+    // The edge itself clear enough: kept.
+    bool short_of = false;
+    for (int k = 1; k < K && !short_of; ++k)
+      short_of = clearance(a + k * ds * t) < required(k) - 0.01;
+    if (!short_of) {
+      finish();
+      continue;
+    }
+    const int W = 2 * J + 1;
+    constexpr double kInfCost = std::numeric_limits<double>::infinity();
+    std::vector<double> cost(static_cast<size_t>(K + 1) * W, kInfCost);
+    std::vector<signed char> from(static_cast<size_t>(K + 1) * W, 0);
+    auto at = [&](int k, int j) { return static_cast<size_t>(k) * W + (j + J); };
+    cost[at(0, 0)] = 0;
+    for (int k = 1; k <= K; ++k) {
+      // Offsets reachable from both ends at this station.
+      const int reach = std::min({J, k, K - k});
+      const double req = required(k);
+      const double hard = std::min(p_.clearance_min_m, req);
+      for (int j = -reach; j <= reach; ++j) {
+        double best = kInfCost;
+        signed char via = 0;
+        for (int dj = -1; dj <= 1; ++dj) {
+          const int pj = j - dj;
+          if (pj < -J || pj > J) continue;
+          const double cc = cost[at(k - 1, pj)] + (dj != 0 ? kStepCost : 0.0);
+          if (cc < best) {
+            best = cc;
+            via = static_cast<signed char>(dj);
+          }
+        }
+        if (!std::isfinite(best)) continue;
+        const double o = j * dq;
+        const double d = clearance(a + k * ds * t + o * n);
+        if (d < hard - 1e-9) continue;
+        const double deficit = std::max(0.0, req - d) / kDeficitM;
+        cost[at(k, j)] = best + ds * (deficit * deficit + kOffCost * std::abs(o));
+        from[at(k, j)] = via;
+      }
+    }
+    if (!std::isfinite(cost[at(K, 0)])) {  // no way round within the band: the edge as it is
+      finish();
+      continue;
+    }
+    std::vector<Eigen::Vector2d> pts(K + 1);
+    for (int k = K, j = 0; k >= 0; --k) {
+      pts[k] = a + k * ds * t + j * dq * n;
+      j -= from[at(k, j)];
+    }
+    pts.front() = a;
+    pts.back() = b;
+    std::vector<size_t> keep = {0};
+    simplify(pts, 0, pts.size() - 1, 0.04, &keep);
+    keep.push_back(pts.size() - 1);
+    // A bent edge must still be walkable (no wall crossed outside a doorway).
+    bool ok = true;
+    for (size_t k = 0; k + 1 < keep.size() && ok; ++k)
+      ok = plan_.lineOfSight(f, pts[keep[k]], pts[keep[k + 1]], true);
+    if (!ok) {
+      finish();
+      continue;
+    }
+    for (size_t k = 1; k + 1 < keep.size(); ++k) {
+      RouteWaypoint w;
+      w.p = pts[keep[k]];
+      w.floor = f;
+      out.push_back(w);
+    }
+    finish();
+  }
+  r->waypoints = std::move(out);
 }
 
 void RoutePlanner::addForeignAreas(Route* r, const map::Destination& dest) const {

@@ -52,6 +52,7 @@ std::string TrialParams::validate() const {
   if (!(eye_height_m > 0.3 && eye_height_m < 2.5)) return "eye_height_m must be in (0.3, 2.5)";
   if (!(gyro_bias_sigma >= 0 && gyro_noise_density >= 0)) return "gyro noise must be >= 0";
   if (auto e = walker.validate(); !e.empty()) return "walker: " + e;
+  if (auto e = route.validate(); !e.empty()) return "route: " + e;
   if (auto e = instructions.validate(); !e.empty()) return "instructions: " + e;
   if (auto e = localization.validate(); !e.empty()) return "localization: " + e;
   if (auto e = obstacles.validate(); !e.empty()) return "obstacles: " + e;
@@ -66,7 +67,7 @@ TrialResult runTrial(const map::FloorPlan& plan, const TrialParams& params,
   const double cpu0 = processCpuSeconds();
   const auto wall0 = std::chrono::steady_clock::now();
   const map::Destination& from = findPlace(plan, params.from);
-  nav::RoutePlanner planner(plan);
+  nav::RoutePlanner planner(plan, params.route);
   nav::PlanPose start;
   start.p = from.position;
   start.floor = from.floor;
@@ -320,7 +321,7 @@ TrialResult runTrial(const map::FloorPlan& plan, const TrialParams& params,
       const SE3 T_est(lookRotation(est.yaw, op.pitch_rad, 0.0), {est.p.x(), est.p.y(), z});
       cues->frame(t_ns, depth, cam, T_est,
                   routeGoalBearingDeg(engine.route(), engine.progress(), est, op.goal_ahead_m),
-                  engine);
+                  engine, (engine.route().waypoints.back().p - est.p).norm());
     }
     for (const auto& e : engine.update(est, t_ns, sigma)) {
       TrialEvent te{t, e};

@@ -90,12 +90,18 @@ void ObstacleCues::queue(Msg m) {
 
 void ObstacleCues::frame(TimeNs t, const cv::Mat& depth_m, const PinholeCamera& camera,
                          const SE3& T_world_cam, double goal_bearing_deg,
-                         nav::InstructionEngine& engine) {
+                         nav::InstructionEngine& engine, std::optional<double> goal_distance_m) {
   const double cpu0 = threadCpuSeconds();
   ++frames_;
   const nav::ObstacleFrame f =
       pipe_.process(t, depth_m, camera, {}, goal_bearing_deg, std::nullopt, T_world_cam);
+  // Beyond the destination: the user stops before it (the end wall behind it).
+  auto beyond_goal = [&](double distance_m) {
+    return goal_distance_m && p_.beyond_goal_m >= 0 &&
+           distance_m > *goal_distance_m + p_.beyond_goal_m;
+  };
   for (const auto& w : f.warnings) {
+    if (beyond_goal(w.distance_m)) continue;
     Msg m;
     m.text = w.text;
     const bool step = w.kind == nav::HazardKind::kStepDown || w.kind == nav::HazardKind::kStepUp;
@@ -123,7 +129,8 @@ void ObstacleCues::frame(TimeNs t, const cv::Mat& depth_m, const PinholeCamera& 
       const bool step = h.kind == nav::HazardKind::kStepDown || h.kind == nav::HazardKind::kStepUp;
       if (step && !p_.plan_steps_block) continue;
       for (const auto& q : h.points)
-        if (q.y() > 0 && q.y() < p_.stop_ahead_m && std::abs(q.x()) < p_.stop_half_width_m)
+        if (q.y() > 0 && q.y() < p_.stop_ahead_m && std::abs(q.x()) < p_.stop_half_width_m &&
+            !beyond_goal(q.norm()))
           blocked_near = true;
     }
     if (!f.plan.found) {

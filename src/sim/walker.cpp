@@ -40,7 +40,10 @@ std::string WalkerParams::validate() const {
   if (!(turn_rate_deg_s > 0)) return "turn_rate_deg_s must be > 0";
   if (!(probe_m > 0.05)) return "probe_m must be > 0.05";
   if (!(probe_step_deg > 0 && probe_step_deg <= 90)) return "probe_step_deg must be in (0, 90]";
-  if (obstacle_margin_m < 0 || wall_clearance_m < 0) return "margins must be >= 0";
+  if (obstacle_margin_m < 0 || wall_clearance_m < 0 || sweep_half_width_m < 0 || sweep_ahead_m < 0)
+    return "margins must be >= 0";
+  if (sweep_half_width_m > 0 && !(sweep_ahead_m < probe_m))
+    return "sweep_ahead_m must be below probe_m";
   if (auto e = hazards.validate(); !e.empty()) return "hazards: " + e;
   return {};
 }
@@ -149,7 +152,8 @@ bool InstructionFollower::inDoorway(const Eigen::Vector2d& p) const {
   return false;
 }
 
-int InstructionFollower::blockedBy(const Eigen::Vector2d& a, const Eigen::Vector2d& b) const {
+int InstructionFollower::blockedBy(const Eigen::Vector2d& a, const Eigen::Vector2d& b,
+                                   bool sweep) const {
   if (!plan_.lineOfSight(floor_, a, b, true)) return -2;
   if (!plan_.lineOfSight(floor_, a, b, false)) {
     // Through a doorway: only on purpose (aiming across the wall), not by veering along a
@@ -168,7 +172,8 @@ int InstructionFollower::blockedBy(const Eigen::Vector2d& a, const Eigen::Vector
     if (plan_.distanceToWall(floor_, q) < p_.wall_clearance_m && !inDoorway(q)) return -2;
   }
   // Obstacles: the whole probe keeps the margin (a probe that only checked its tip could
-  // pass a corner the next step then refuses, and the walker would freeze there).
+  // pass a corner the next step then refuses, and the walker would freeze there); the part
+  // of a cane probe ahead of the body keeps the sweep's half width.
   const auto& obs = plan_.floors()[floor_].obstacles;
   for (size_t i = 0; i < obs.size(); ++i) {
     const auto& poly = obs[i].footprint;
@@ -177,10 +182,13 @@ int InstructionFollower::blockedBy(const Eigen::Vector2d& a, const Eigen::Vector
       const auto& c = poly[k];
       const auto& d = poly[(k + 1) % poly.size()];
       if (segmentsCross(a, b, c, d)) return static_cast<int>(i);
-      for (int j = 1; j <= n; ++j)
-        if (map::pointSegmentDistance(a + (b - a) * (static_cast<double>(j) / n), c, d) <
-            p_.obstacle_margin_m)
-          return static_cast<int>(i);
+      for (int j = 1; j <= n; ++j) {
+        const double u = static_cast<double>(j) / n;
+        const double margin = sweep && u * len >= p_.sweep_ahead_m
+                                  ? std::max(p_.obstacle_margin_m, p_.sweep_half_width_m)
+                                  : p_.obstacle_margin_m;
+        if (map::pointSegmentDistance(a + (b - a) * u, c, d) < margin) return static_cast<int>(i);
+      }
     }
   }
   return -1;
@@ -224,7 +232,7 @@ void InstructionFollower::step(double t_s, double dt_s) {
       std::swap(offs[0], offs[1]);
     for (int j = 0; j < (k == 0 ? 1 : 2) && !go; ++j) {
       const double y = wrap(want + offs[j]);
-      const int blk = blockedBy(pose_.p, pose_.p + p_.probe_m * dir(y));
+      const int blk = blockedBy(pose_.p, pose_.p + p_.probe_m * dir(y), true);
       if (blk >= 0 && !touching_[blk]) {
         touching_[blk] = 1;
         ++obstacle_contacts_;

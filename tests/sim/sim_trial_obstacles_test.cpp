@@ -19,14 +19,16 @@ namespace wm = wayfinder::map;
 namespace {
 
 // A 10 m x 3 m corridor walked along y = 1.5 from x = 0.8 to 9.2; a pillar (0.5 m square)
-// centred on the route at x = 5 when `pillar`; a 15 cm step down at x = 8 when `step`.
-wm::FloorPlan pillarCorridor(bool step, bool pillar = true) {
+// centred on the route at x = 5 when `pillar` (moved up by pillar_dy m); a 15 cm step down at
+// x = 8 when `step`.
+wm::FloorPlan pillarCorridor(bool step, bool pillar = true, double pillar_dy = 0.0) {
   const std::string lower =
       step
           ? R"(,{"id":"lower","kind":"corridor","name":"Lower","polygon":[[8,0],[10,0],[10,3],[8,3],[8,0]],"floor_offset_m":-0.15})"
           : "";
   const double upper_end = step ? 8.0 : 10.0;
   const std::string ue = std::to_string(upper_end);
+  const std::string lo = std::to_string(1.25 + pillar_dy), hi = std::to_string(1.75 + pillar_dy);
   const std::string json =
       R"({"format":"wayfinder-floorplan","version":1,"name":"pillar_corridor",
    "floors":[{"id":"1","name":"Ground","elevation_m":0,"ceiling_height_m":2.8,
@@ -35,10 +37,10 @@ wm::FloorPlan pillarCorridor(bool step, bool pillar = true) {
       ue + R"(,0],[)" + ue + R"(,3],[0,3],[0,0]]})" + lower + R"(],
    "doors":[],"corners":[],
    "obstacles":[)" +
-      (pillar
-           ? std::string(
-                 R"({"id":"pillar","kind":"pillar","footprint":[[4.75,1.25],[5.25,1.25],[5.25,1.75],[4.75,1.75],[4.75,1.25]],"height_m":2.8,"material":"plaster"})")
-           : std::string()) +
+      (pillar ? R"({"id":"pillar","kind":"pillar","footprint":[[4.75,)" + lo + R"(],[5.25,)" + lo +
+                    R"(],[5.25,)" + hi + R"(],[4.75,)" + hi + R"(],[4.75,)" + lo +
+                    R"(]],"height_m":2.8,"material":"plaster"})"
+              : std::string()) +
       R"(]}],
    "graph":{"nodes":[{"id":"a","floor":"1","position":[0.8,1.5],"kind":"destination"},
                      {"id":"b","floor":"1","position":[9.2,1.5],"kind":"destination"}],
@@ -58,6 +60,8 @@ ws::TrialParams corridorTrial(bool obstacles, uint64_t seed) {
   p.start_yaw_sd_deg = 0.0;
   p.walker.veer_deg = 2.0;  // nearly straight: the pillar is right on the way
   p.obstacles.enabled = obstacles;
+  // The default walker (its cane probes the walking line alone) on the graph's straight
+  // route (the defaults): the cues alone keep it off the pillar.
   return p;
 }
 
@@ -175,6 +179,30 @@ TEST(TrialObstacles, CuesKeepTheWalkerOffAPillarOnTheRoute) {
   EXPECT_LT(with.final_distance_m, 1.5) << nlohmann::json(ws::toJson(with)).dump();
   EXPECT_GE(with.hazard_warnings, 1);
   EXPECT_GE(with.walker_veers + with.walker_stops, 1);
+}
+
+// The cane's sweep (two-point touch: a little wider than the shoulders, ahead of the feet)
+// finds a pillar whose edge is 0.18 m from the walking line, and the walker steps round it;
+// a cane probing the line alone passes it and the body (0.25 m) brushes it. No cues, no
+// route bend: the walker alone.
+TEST(TrialObstacles, TheCanesSweepFindsAPillarBesideTheWalkingLine) {
+  const wm::FloorPlan plan = pillarCorridor(false, true, 0.43);  // edge at y = 1.68
+  int narrow_body = 0, sweep_body = 0, sweep_cane = 0;
+  for (uint64_t seed : {1, 2, 3}) {
+    ws::TrialParams p = corridorTrial(false, seed);
+    p.walker.veer_deg = 0.0;
+    p.walker.follow = false;  // straight ahead from the start, facing along the route
+    p.max_time_s = 12.0;
+    narrow_body += ws::runTrial(plan, p).body_collisions;
+    p.walker.sweep_half_width_m = 0.30;
+    const ws::TrialResult r = ws::runTrial(plan, p);
+    sweep_body += r.body_collisions;
+    sweep_cane += r.obstacle_collisions;
+    EXPECT_GT(r.path_m, 7.0) << nlohmann::json(ws::toJson(r)).dump();  // it got past
+  }
+  EXPECT_EQ(narrow_body, 3);
+  EXPECT_EQ(sweep_body, 0);
+  EXPECT_EQ(sweep_cane, 3);
 }
 
 // A stop at the pillar 3 m before a step: the step warnings repeat while the walker stands

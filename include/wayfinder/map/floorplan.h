@@ -204,6 +204,9 @@ class FloorPlan {
   double floorOffsetAt(int floor, const Vec2& p) const;
   /// Distance from p to the nearest wall on a floor, m (infinity if none).
   double distanceToWall(int floor, const Vec2& p) const;
+  /// Distance from p to the nearest obstacle footprint on a floor, m (0 inside one, infinity
+  /// if none).
+  double distanceToObstacle(int floor, const Vec2& p) const;
   /// True when the straight segment p-q crosses no wall or obstacle footprint; with
   /// through_doors, crossing a wall inside a door's opening is allowed (walking paths).
   bool lineOfSight(int floor, const Vec2& p, const Vec2& q, bool through_doors = false) const;

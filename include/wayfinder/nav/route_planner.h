@@ -17,6 +17,19 @@ struct RoutePlannerParams {
   bool avoid_stairs = false;         ///< never take stairs links (wheelchair, cane users)
   double stairs_extra_m = 0.0;       ///< added cost per stairs edge, m
   double landmark_corridor_m = 3.0;  ///< doors / places this close to the route are landmarks, m
+  /// Clearance: a graph edge passing nearer than this to a wall or a plan obstacle (sofa,
+  /// pillar) is bent sideways, where there is room, so the route keeps this far from them
+  /// (required clearance tapers to 0 at the edge's ends: doors, the start); 0.6 is what a
+  /// user expects. 0 = the graph's straight edges (default: in closed-loop trials the walker
+  /// follows words, not the line, and 0.6 gave no fewer collisions and slightly longer walks
+  /// in the library and station; docs/obstacles.md round 8), m
+  double clearance_m = 0.0;
+  /// ... never bending through a place nearer than this to them (the body), m
+  double clearance_min_m = 0.3;
+  double clearance_band_m = 1.2;  ///< ... and at most this far off the edge, m
+  /// ... each bend at most this sharp (below the 22.5 deg a turn is spoken from: the bends
+  /// are followed by heading, not announced), deg
+  double clearance_bend_deg = 20.0;
   /// Empty when valid; otherwise what is wrong.
   std::string validate() const;
 };
@@ -49,6 +62,8 @@ class RoutePlanner {
   std::vector<int> search(const PlanPose& from, int goal, double* cost) const;
   Route buildRoute(const PlanPose& from, const std::vector<int>& nodes,
                    const map::Destination& dest) const;
+  /// Bends the route's edges away from walls and obstacles (clearance_m); see RoutePlannerParams.
+  void keepClearance(Route* r) const;
   /// Fills Route::foreign_areas: enclosed areas on the route's floors it does not pass through.
   void addForeignAreas(Route* r, const map::Destination& dest) const;
 

@@ -18,6 +18,8 @@
 #include <wayfinder/map/floorplan.h>
 #include <wayfinder/nav/guide_localization.h>
 #include <wayfinder/nav/instructions.h>
+#include <wayfinder/nav/route_planner.h>
+#include <wayfinder/nav/route_planner.h>
 #include <wayfinder/sim/trial_obstacles.h>
 #include <wayfinder/sim/walker.h>
 
@@ -53,6 +55,7 @@ struct TrialParams {
   /// intrinsics, and DoorSignVoter deciding which readings become landmarks).
   std::string ocr = "plate";
   WalkerParams walker;
+  nav::RoutePlannerParams route;  ///< how the route is planned (clearance from obstacles)
   nav::InstructionParams instructions;
   nav::GuideLocalizationParams localization;  ///< initialize_at_start set by the trial
   bool init_at_start = true;  ///< the start is known (the user starts at a named place)

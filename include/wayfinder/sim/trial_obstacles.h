@@ -88,6 +88,10 @@ struct TrialObstacleParams {
   double moving_min_m = 0.2;     ///< ... at least this far over moving_window_s, m
   int cue_frames = 2;            ///< a planner cue must hold this many frames to be said
   double message_stale_s = 2.0;  ///< queued hazard messages older than this are dropped, s
+  /// Hazards farther than the destination by more than this are not warned of or stopped
+  /// for, m
+  /// (negative: all are said, as before round 8)
+  double beyond_goal_m = 0.5;
   nav::ObstacleParams pipeline;
   /// Empty when valid; otherwise what is wrong.
   std::string validate() const;
@@ -105,8 +109,13 @@ class ObstacleCues {
   explicit ObstacleCues(const TrialObstacleParams& params);
   /// One depth frame (CV_32F metres) of the obstacle camera at T_world_cam (the pose the
   /// system believes, plan frame, z up); pushes at most one message into `engine`.
+  /// `goal_distance_m`: how far the destination is (straight line); what lies beyond it by
+  /// more than beyond_goal_m is neither warned of nor a reason to stop (the user stops before
+  /// it: the end wall behind the destination is no hazard; its warning held back "You have
+  /// arrived", and a "Stop" for it ended walks short of the goal).
   void frame(TimeNs t_ns, const cv::Mat& depth_m, const PinholeCamera& camera,
-             const SE3& T_world_cam, double goal_bearing_deg, nav::InstructionEngine& engine);
+             const SE3& T_world_cam, double goal_bearing_deg, nav::InstructionEngine& engine,
+             std::optional<double> goal_distance_m = std::nullopt);
   /// The engine released `event` (call for every released event).
   void released(const nav::GuidanceEvent& event);
   /// Warnings and cues released so far.

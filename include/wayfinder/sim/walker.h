@@ -34,7 +34,17 @@ struct WalkerParams {
   double wall_clearance_m = 0.25;  ///< the body keeps this far from walls (not in doorways), m
   double door_intent_deg = 50.0;  ///< goes through a doorway only aiming within this of across, deg
   double obstacle_margin_m = 0.15;  ///< the cane also stops this close to an obstacle, m
-  bool follow = true;  ///< false: walks straight ahead from the start, ignoring everything
+  /// The cane's sweep: in the two-point touch technique the tip swings from one side to the
+  /// other ahead of the feet, a little wider than the shoulders, so what stands where the
+  /// body is about to go is touched before the body gets there. Ahead of the body
+  /// (sweep_ahead_m from its centre to the probe's reach) an obstacle this close to the
+  /// walking line is touched, m: 0.30 = the body's 0.25 m + 5 cm. 0 = a probe along the
+  /// walking line alone (obstacle_margin_m; the walker of rounds 5-7, the default: its body,
+  /// 0.25 m, brushes what passes 0.15-0.25 m beside it; 0.30 changes the other buildings'
+  /// trials a little, docs/obstacles.md round 8)
+  double sweep_half_width_m = 0.0;
+  double sweep_ahead_m = 0.25;  ///< ... the sweep covers from this far ahead of the centre, m
+  bool follow = true;           ///< false: walks straight ahead from the start, ignoring everything
   bool react_to_hazards = true;  ///< acts on obstacle/step cues (sim/walker_hazards.h)
   HazardReactionParams hazards;  ///< how it reacts to them
   /// Empty when valid; otherwise what is wrong.
@@ -82,7 +92,8 @@ class InstructionFollower {
   void act(const nav::GuidanceEvent& e);
   /// Index of the obstacle blocking the segment, -1 none; -2 for a wall.
   bool inDoorway(const Eigen::Vector2d& p) const;
-  int blockedBy(const Eigen::Vector2d& a, const Eigen::Vector2d& b) const;
+  /// `sweep`: a cane probe (the sweep ahead of the body counts), else a step of the body.
+  int blockedBy(const Eigen::Vector2d& a, const Eigen::Vector2d& b, bool sweep = false) const;
 
   const map::FloorPlan& plan_;
   int floor_;
