@@ -31,6 +31,10 @@ struct MapOptions {
   bool release_anchors = wayfinder::slam::LoopCloserParams{}.release_merged_anchors;
   double ambiguity_m = wayfinder::slam::LoopCloserParams{}.ambiguity_m;
   double merge_confirm_m = wayfinder::slam::LoopCloserParams{}.merge_confirm_m;
+  int confirm_kf = wayfinder::slam::LoopCloserParams{}.confirm_keyframes;
+  int merge_confirm_kf = wayfinder::slam::LoopCloserParams{}.merge_confirm_keyframes;
+  double min_turn_deg = wayfinder::slam::LoopCloserParams{}.min_turn_deg;
+  int bridge_kf = wayfinder::slam::LoopCloserParams{}.bridge_keyframes;
   bool threaded = false;
   bool quiet = false;
   bool dump = false;
@@ -66,9 +70,11 @@ void printLoops(const char* label, const wayfinder::slam::LoopStats& l,
       "%sloops: %d keyframes checked, %d consistent candidates, %d closed (%d between map "
       "segments), %d rejected by geometry, %d by the correction check, %d as no loop (way "
       "too short for the distance, or no turn), %d as ambiguous (another candidate put the "
-      "keyframe elsewhere), %d merges waiting for a confirmation\n",
+      "keyframe elsewhere), %d as inconsistent (the keyframes before it did not verify the same "
+      "correction), %d merges waiting for a confirmation\n",
       label, l.keyframes_checked, l.candidates, l.accepted, l.segments_merged, l.rejected_geometry,
-      l.rejected_correction, l.rejected_no_loop, l.rejected_ambiguous, l.rejected_unconfirmed);
+      l.rejected_correction, l.rejected_no_loop, l.rejected_ambiguous, l.rejected_inconsistent,
+      l.rejected_unconfirmed);
   std::map<int64_t, wayfinder::SE3> gt;
   for (const auto& f : ds.frames())
     if (f.T_world_cam_gt) gt[f.t_ns] = *f.T_world_cam_gt;
@@ -91,7 +97,10 @@ void printLoops(const char* label, const wayfinder::slam::LoopStats& l,
         "(%.1f m through the map%s), %d points fused, %.0f ms",
         static_cast<long long>(e.keyframe), static_cast<long long>(e.candidate), e.inliers,
         e.correction_m, e.correction_deg, e.path_m, e.drift_path_m,
-        e.merged_segments ? ", across segments" : "", e.points_fused, e.ms);
+        e.bridge            ? ", across segments, bridging a loss"
+        : e.merged_segments ? ", across segments"
+                            : "",
+        e.points_fused, e.ms);
     if (const auto off = offTruth(e, e.T_cand_kf)) {
       const auto before = offTruth(e, e.T_cand_kf_before);
       std::printf("; vs truth: loop edge off %.3f m %.2f deg (%s), estimate before %.3f m %.2f deg",
@@ -109,21 +118,30 @@ void printLoops(const char* label, const wayfinder::slam::LoopStats& l,
     return n;
   };
   const auto refused = countTrue(l.refused), no_loops = countTrue(l.no_loops),
-             ambiguous = countTrue(l.ambiguous), unconfirmed = countTrue(l.unconfirmed);
+             ambiguous = countTrue(l.ambiguous), unconfirmed = countTrue(l.unconfirmed),
+             inconsistent = countTrue(l.inconsistent);
   for (size_t i = 0; i < l.no_loops.size() && i < 10; ++i)
     if (const auto& e = l.no_loops[i]; const auto off = offTruth(e, e.T_cand_kf))
       std::printf(
-          "  no loop: keyframe %lld -> %lld, %d inliers, %.1f m apart after %.1f m turning %.0f "
-          "deg; vs truth: edge off %.3f m (%s)\n",
+          "  no loop: keyframe %lld -> %lld, %d inliers, %.1f m apart after %.1f m turning away "
+          "%.0f deg (%.0f summed); vs truth: edge off %.3f m (%s)\n",
           static_cast<long long>(e.keyframe), static_cast<long long>(e.candidate), e.inliers,
-          e.separation_m, e.path_m, e.turn_deg, off->first, isTrue(*off) ? "true" : "FALSE");
+          e.separation_m, e.path_m, e.turn_deg, e.turn_sum_deg, off->first,
+          isTrue(*off) ? "true" : "FALSE");
+  double max_no_loop_turn = 0;
+  for (const auto& e : l.no_loops) max_no_loop_turn = std::max(max_no_loop_turn, e.turn_deg);
+  if (!l.no_loops.empty())
+    std::printf("  no loop: the most any refused candidate turned away: %.1f deg\n",
+                max_no_loop_turn);
   if (!gt.empty())
     std::printf(
         "%sloops vs truth (edge within 0.3 m, 3 deg): closed %d true, %d false; refused by the "
         "correction check %d true, %d false; refused as no loop %d true, %d false; refused as "
-        "ambiguous %d true, %d false; unconfirmed merges %d true, %d false\n",
+        "ambiguous %d true, %d false; refused as inconsistent %d true, %d false; unconfirmed "
+        "merges %d true, %d false\n",
         label, true_closed, false_closed, refused.first, refused.second, no_loops.first,
-        no_loops.second, ambiguous.first, ambiguous.second, unconfirmed.first, unconfirmed.second);
+        no_loops.second, ambiguous.first, ambiguous.second, inconsistent.first, inconsistent.second,
+        unconfirmed.first, unconfirmed.second);
 }
 
 // Every verified loop candidate (closed, refused by the correction check, refused as no loop)
@@ -147,6 +165,9 @@ void writeLoopsJson(const std::string& path, const wayfinder::slam::LoopStats& l
                         {"drift_path_m", e.drift_path_m},
                         {"separation_m", e.separation_m},
                         {"turn_deg", e.turn_deg},
+                        {"turn_sum_deg", e.turn_sum_deg},
+                        {"confirmed_by", e.confirmed_by},
+                        {"bridge", e.bridge},
                         {"merged_segments", e.merged_segments},
                         {"t_keyframe", wayfinder::nsToSeconds(e.t_keyframe_ns)},
                         {"t_candidate", wayfinder::nsToSeconds(e.t_candidate_ns)}};
@@ -168,6 +189,7 @@ void writeLoopsJson(const std::string& path, const wayfinder::slam::LoopStats& l
   for (const auto& e : l.no_loops) write("no_loop", e);
   for (const auto& e : l.ambiguous) write("ambiguous", e);
   for (const auto& e : l.unconfirmed) write("unconfirmed_merge", e);
+  for (const auto& e : l.inconsistent) write("inconsistent", e);
 }
 
 }  // namespace
@@ -200,6 +222,21 @@ void addCommand_map(CLI::App& app) {
   cmd->add_option("--loop-merge-confirm", o->merge_confirm_m,
                   "Close a loop between two map segments only when a candidate from a keyframe "
                   "this far back along the way asked for the same correction, m (0: off)")
+      ->capture_default_str();
+  cmd->add_option("--loop-confirm", o->confirm_kf,
+                  "Close a loop only when this many keyframes before it verify the same "
+                  "correction (0: off)")
+      ->capture_default_str();
+  cmd->add_option("--loop-merge-confirm-kf", o->merge_confirm_kf,
+                  "The same for a loop between two map segments (0: off)")
+      ->capture_default_str();
+  cmd->add_option("--loop-min-turn", o->min_turn_deg,
+                  "A loop's way must turn the camera at least this far away from the "
+                  "candidate, deg (0: off)")
+      ->capture_default_str();
+  cmd->add_option("--loop-bridge", o->bridge_kf,
+                  "Try the first N keyframes of a re-initialized segment against the keyframes "
+                  "before its loss, and merge the two segments when they verify (0: off)")
       ->capture_default_str();
   cmd->add_option("--dynamic", o->dynamic,
                   "Reject moving people: off | detect | geometry | both | truth (the simulator's "
@@ -250,6 +287,10 @@ void addCommand_map(CLI::App& app) {
     p.slam.loop.release_merged_anchors = o->release_anchors;
     p.slam.loop.ambiguity_m = o->ambiguity_m;
     p.slam.loop.merge_confirm_m = o->merge_confirm_m;
+    p.slam.loop.confirm_keyframes = o->confirm_kf;
+    p.slam.loop.merge_confirm_keyframes = o->merge_confirm_kf;
+    p.slam.loop.min_turn_deg = o->min_turn_deg;
+    p.slam.loop.bridge_keyframes = o->bridge_kf;
     p.slam.tracker.reinit = o->reinit == "on";
     p.max_frames = o->max_frames;
     p.progress = !o->quiet;

@@ -86,9 +86,14 @@ std::string LoopCloserParams::validate() const {
   if (drift_min_weight < 1) os << "loop.drift_min_weight must be >= 1; ";
   if (!(merge_confirm_m >= 0) || !(merge_agree_m > 0) || !(merge_agree_deg > 0))
     os << "loop.merge_confirm_m must be >= 0, merge_agree_m and merge_agree_deg > 0; ";
+  if (confirm_keyframes < 0 || merge_confirm_keyframes < 0 || !(confirm_agree_m > 0) ||
+      !(confirm_agree_deg > 0))
+    os << "loop.confirm_keyframes and merge_confirm_keyframes must be >= 0, confirm_agree_m and "
+          "confirm_agree_deg > 0; ";
   if (!(ambiguity_m >= 0) || !(ambiguity_deg > 0))
     os << "loop.ambiguity_m must be >= 0 and loop.ambiguity_deg > 0; ";
   if (global_ba_iterations < 0) os << "loop.global_ba_iterations must be >= 0; ";
+  if (bridge_keyframes < 0) os << "loop.bridge_keyframes must be >= 0; ";
   return os.str();
 }
 
@@ -107,23 +112,70 @@ LoopStats LoopCloser::stats() const {
   return stats_;
 }
 
-double LoopCloser::pathLength(KeyFrameId from, KeyFrameId to, double* turn_deg) const {
+double LoopCloser::pathLength(KeyFrameId from, KeyFrameId to, double* turn_deg,
+                              double* turn_sum_deg) const {
   // Keyframe ids grow along the trajectory; culled ones are skipped.
   std::vector<KeyFrameId> ids = map_.keyFrameIds();
   std::sort(ids.begin(), ids.end());
-  double len = 0, turn = 0;
+  double len = 0, turn_sum = 0, turn_away = 0;
   const KeyFrame* prev = nullptr;
+  const KeyFrame* first = nullptr;
   for (KeyFrameId id : ids) {
     if (id < std::min(from, to) || id > std::max(from, to)) continue;
     const KeyFrame* k = map_.keyFrame(id);
+    if (!first) first = k;
     if (prev) {
       len += (k->centre() - prev->centre()).norm();
-      turn += rotationDeg(prev->T_cam_world, k->T_cam_world);
+      turn_sum += rotationDeg(prev->T_cam_world, k->T_cam_world);
+      turn_away = std::max(turn_away, rotationDeg(first->T_cam_world, k->T_cam_world));
     }
     prev = k;
   }
-  if (turn_deg) *turn_deg = turn;
+  if (turn_deg) *turn_deg = turn_away;
+  if (turn_sum_deg) *turn_sum_deg = turn_sum;
   return len;
+}
+
+int LoopCloser::confirmedBy(KeyFrameId kf, KeyFrameId cand, const SE3& correction, int n) const {
+  const KeyFrame* k = map_.keyFrame(kf);
+  const KeyFrame* c = map_.keyFrame(cand);
+  if (!k || !c || n <= 0) return 0;
+  std::vector<KeyFrameId> ids = map_.keyFrameIds();
+  std::sort(ids.begin(), ids.end());
+  // The candidate's place: itself, its covisible neighbours, its neighbours along the way.
+  std::vector<KeyFrameId> place = loopSide(map_, cand, params_.loop.loop_neighbours);
+  const auto at = std::lower_bound(ids.begin(), ids.end(), cand);
+  for (int d = 1; d <= 2; ++d) {
+    if (at - ids.begin() >= d) place.push_back(*(at - d));
+    if (ids.end() - at > d) place.push_back(*(at + d));
+  }
+  std::vector<KeyFrameId> tried;
+  for (KeyFrameId id : place)
+    if (id != kf && std::find(tried.begin(), tried.end(), id) == tried.end() &&
+        map_.keyFrame(id)->segment == c->segment)
+      tried.push_back(id);
+  int confirmed = 0;
+  for (auto it = std::lower_bound(ids.begin(), ids.end(), kf);
+       it != ids.begin() && confirmed < n;) {
+    const KeyFrame* p = map_.keyFrame(*--it);
+    if (p->segment != k->segment) break;
+    if (std::find(tried.begin(), tried.end(), *it) != tried.end()) continue;
+    bool agrees = false;
+    for (KeyFrameId q : tried) {
+      const Verification v = verify(*it, q);
+      if (!v.ok) continue;
+      const SE3 corr_p = v.T_cam_world.inverse() * p->T_cam_world;  // old -> new world
+      const Eigen::Vector3d C = p->centre();
+      if ((corr_p * C - correction * C).norm() <= params_.loop.confirm_agree_m &&
+          rotationDeg(corr_p, correction) <= params_.loop.confirm_agree_deg) {
+        agrees = true;
+        break;
+      }
+    }
+    if (!agrees) break;
+    ++confirmed;
+  }
+  return confirmed;
 }
 
 double LoopCloser::driftPath(KeyFrameId from, KeyFrameId to) const {
@@ -166,6 +218,34 @@ double LoopCloser::driftPath(KeyFrameId from, KeyFrameId to) const {
     }
   }
   return pathLength(from, to);
+}
+
+std::vector<KeyFrameId> LoopCloser::bridgeCandidates(KeyFrameId kf) const {
+  const int n = params_.loop.bridge_keyframes;
+  const KeyFrame* k = map_.keyFrame(kf);
+  if (n <= 0 || !k) return {};
+  std::vector<KeyFrameId> ids = map_.keyFrameIds();
+  std::sort(ids.begin(), ids.end());
+  // Back along the trajectory to the segment's first keyframe.
+  auto it = std::lower_bound(ids.begin(), ids.end(), kf);
+  int age = 0;
+  const KeyFrame* start = nullptr;
+  for (; it != ids.begin(); ++age) {
+    const KeyFrame* p = map_.keyFrame(*--it);
+    if (p->segment != k->segment) break;
+    start = p;
+  }
+  if (!start || !start->segment_start || age > n || start->parent == kNoId) return {};
+  const KeyFrame* parent = map_.keyFrame(start->parent);
+  if (!parent || parent->segment == k->segment) return {};
+  std::vector<KeyFrameId> out = loopSide(map_, start->parent, 5);
+  const auto at = std::lower_bound(ids.begin(), ids.end(), start->parent);
+  for (int d = 1; d <= 2 && at - ids.begin() >= d; ++d) out.push_back(*(at - d));
+  std::erase_if(out, [&](KeyFrameId id) {
+    const KeyFrame* c = map_.keyFrame(id);
+    return !c || c->segment == k->segment;
+  });
+  return out;
 }
 
 LoopCloser::Verification LoopCloser::verify(KeyFrameId kf_id, KeyFrameId cand_id) const {
@@ -276,12 +356,17 @@ bool LoopCloser::process(KeyFrameId kf) {
   KeyFrameId accepted = kNoId;
   LoopEvent ev;
   int rejected_geometry = 0, rejected_correction = 0, rejected_no_loop = 0;
-  int rejected_ambiguous = 0, rejected_unconfirmed = 0;
-  std::vector<LoopEvent> refused, no_loops, ambiguous, unconfirmed;
+  int rejected_ambiguous = 0, rejected_unconfirmed = 0, rejected_inconsistent = 0;
+  std::vector<LoopEvent> refused, no_loops, ambiguous, unconfirmed, inconsistent;
   {
     auto lk = map_.lock();
     if (!map_.keyFrame(kf)) return false;
     candidates = detector_->detect(map_, kf);
+    // A young segment is also tried against the place where tracking was lost.
+    const std::vector<KeyFrameId> bridges = bridgeCandidates(kf);
+    for (KeyFrameId b : bridges)
+      if (std::find(candidates.begin(), candidates.end(), b) == candidates.end())
+        candidates.push_back(b);
     if (kf - last_loop_kf_ <= params_.loop.cooldown_keyframes) candidates.clear();
     // Every candidate that passes all checks, in the detector's order.
     std::vector<std::pair<Verification, LoopEvent>> passing;
@@ -304,7 +389,7 @@ bool LoopCloser::process(KeyFrameId kf) {
       ec.inliers = static_cast<int>(vc.matches.size());
       ec.correction_m = (T_world_new.translation() - k->centre()).norm();
       ec.correction_deg = rotationDeg(k->T_cam_world.inverse(), T_world_new);
-      ec.path_m = pathLength(cand, kf, &ec.turn_deg);
+      ec.path_m = pathLength(cand, kf, &ec.turn_deg, &ec.turn_sum_deg);
       ec.drift_path_m = driftPath(cand, kf);
       ec.merged_segments = k->segment != c->segment;
       ec.t_keyframe_ns = k->t_ns;
@@ -312,9 +397,11 @@ bool LoopCloser::process(KeyFrameId kf) {
       ec.T_cand_kf = c->T_cam_world * T_world_new;
       ec.T_cand_kf_before = c->T_cam_world * k->T_cam_world.inverse();
       ec.separation_m = ec.T_cand_kf.translation().norm();
-      if ((!ec.merged_segments &&
-           ec.path_m < params_.loop.min_path_to_separation * ec.separation_m) ||
-          ec.turn_deg < params_.loop.min_turn_deg) {
+      ec.bridge =
+          ec.merged_segments && std::find(bridges.begin(), bridges.end(), cand) != bridges.end();
+      if (!ec.bridge && ((!ec.merged_segments &&
+                          ec.path_m < params_.loop.min_path_to_separation * ec.separation_m) ||
+                         ec.turn_deg < params_.loop.min_turn_deg)) {
         ++rejected_no_loop;
         no_loops.push_back(ec);
         continue;
@@ -350,10 +437,25 @@ bool LoopCloser::process(KeyFrameId kf) {
     if (is_ambiguous) {
       rejected_ambiguous = static_cast<int>(passing.size());
       for (const auto& pc : passing) ambiguous.push_back(pc.second);
-    } else if (!passing.empty()) {
-      v = std::move(passing.front().first);
-      ev = passing.front().second;
-      accepted = ev.candidate;
+    } else {
+      // The first passing candidate that the keyframes before this one confirm: one keyframe
+      // matching a look-alike well is not enough; a true revisit is seen from several.
+      for (auto& [vc, ec] : passing) {
+        const int need = ec.merged_segments ? lp.merge_confirm_keyframes : lp.confirm_keyframes;
+        if (need > 0) {
+          const SE3 correction = vc.T_cam_world.inverse() * map_.keyFrame(kf)->T_cam_world;
+          ec.confirmed_by = confirmedBy(kf, ec.candidate, correction, need);
+          if (ec.confirmed_by < need) {
+            ++rejected_inconsistent;
+            inconsistent.push_back(ec);
+            continue;
+          }
+        }
+        v = std::move(vc);
+        ev = ec;
+        accepted = ev.candidate;
+        break;
+      }
     }
     // A loop between two map segments moves a whole segment whose pose was a prediction, so
     // no correction bound protects it; with merge_confirm_m > 0 it is closed only when an
@@ -405,6 +507,8 @@ bool LoopCloser::process(KeyFrameId kf) {
   stats_.rejected_no_loop += rejected_no_loop;
   stats_.rejected_ambiguous += rejected_ambiguous;
   stats_.ambiguous.insert(stats_.ambiguous.end(), ambiguous.begin(), ambiguous.end());
+  stats_.rejected_inconsistent += rejected_inconsistent;
+  stats_.inconsistent.insert(stats_.inconsistent.end(), inconsistent.begin(), inconsistent.end());
   stats_.rejected_unconfirmed += rejected_unconfirmed;
   stats_.unconfirmed.insert(stats_.unconfirmed.end(), unconfirmed.begin(), unconfirmed.end());
   stats_.refused.insert(stats_.refused.end(), refused.begin(), refused.end());

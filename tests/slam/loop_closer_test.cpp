@@ -274,6 +274,9 @@ class SecondLoopTest : public LoopCloserTest {
     SlamParams params;
     params.loop.max_correction_ratio = 0.5;
     params.loop.max_correction_deg = 180;
+    // Keyframe 37 is not tracked from the corrected keyframe 36 (it keeps the lap's drift), so
+    // the keyframes before it would not agree on one correction: the drift path alone here.
+    params.loop.confirm_keyframes = 0;
     LoopCloser lc(map_, params, ring_.K, std::vector<double>(8, 1.0),
                   std::make_shared<FixedDetector>(k37, candidate));
     {
@@ -319,7 +322,8 @@ TEST_F(LoopCloserTest, CandidateAheadOnAShortWayIsNoLoop) {
     ASSERT_TRUE(v.ok);  // the geometry alone accepts it
   }
   SlamParams params;
-  params.loop.min_turn_deg = 0;  // the way's length alone
+  params.loop.min_turn_deg = 0;       // the way's length alone
+  params.loop.confirm_keyframes = 0;  // its predecessors are the candidate's own place
   LoopCloser lc(map_, params, ring_.K, std::vector<double>(8, 1.0),
                 std::make_shared<FixedDetector>(last_, 0));
   EXPECT_FALSE(lc.process(last_));
@@ -354,12 +358,72 @@ TEST_F(LoopCloserTest, CandidateReachedWithoutTurningRoundIsNoLoop) {
   EXPECT_EQ(st.rejected_no_loop, 1);
   ASSERT_EQ(st.no_loops.size(), 1u);
   EXPECT_GT(st.no_loops[0].path_m, 3 * st.no_loops[0].separation_m);  // the length passes
-  EXPECT_NEAR(st.no_loops[0].turn_deg, 40.0, 3.0);
+  EXPECT_NEAR(st.no_loops[0].turn_deg, 20.0, 3.0);                    // the farthest it faced away
+  EXPECT_NEAR(st.no_loops[0].turn_sum_deg, 40.0, 3.0);                // keyframe to keyframe
   SlamParams params;
   params.loop.min_turn_deg = 0;
+  params.loop.confirm_keyframes = 0;  // its predecessors are the candidate's own place
   LoopCloser off(map_, params, ring_.K, std::vector<double>(8, 1.0),
                  std::make_shared<FixedDetector>(last_, 0));
   EXPECT_TRUE(off.process(last_));
+}
+
+// Sway adds up: the estimate swings 10 deg to and fro ten times (like a walker's head on a
+// straight corridor whose tracking slipped back), 100 deg summed keyframe to keyframe, but it
+// never faced more than 20 deg away from the candidate. A sum of rotations would call it a
+// turn; the largest rotation away does not.
+TEST_F(LoopCloserTest, SwayingDoesNotAddUpToATurn) {
+  std::vector<PointId> lm_point(ring_.landmarks.size(), kNoId);
+  for (int i = 0; i < 3; ++i) ring_.addKeyFrame(map_, i, &lm_point, i > 0);
+  std::vector<PointId> none(ring_.landmarks.size(), kNoId);
+  for (int i : {1, 2, 1, 2, 1, 2, 1, 2, 1}) ring_.addKeyFrame(map_, i, &none, false);
+  last_ = ring_.addKeyFrame(map_, 0, &none, false);
+  LoopCloser lc = closer(0);
+  EXPECT_FALSE(lc.process(last_));
+  const LoopStats st = lc.stats();
+  EXPECT_EQ(st.rejected_no_loop, 1);
+  ASSERT_EQ(st.no_loops.size(), 1u);
+  EXPECT_GT(st.no_loops[0].turn_sum_deg, 95.0);  // would pass a 90 deg bound on the sum
+  EXPECT_LT(st.no_loops[0].turn_deg, 25.0);
+}
+
+// One keyframe that matches a place its predecessors never saw: the walker's estimate went
+// half a lap (keyframes 0..20), then keyframe 21 alone sees keyframe 0's place (a look-alike
+// seen once, or a stray match). It passes the geometry, the way, the turn and the correction,
+// but the two keyframes before it face the other side of the room: they cannot verify that
+// place, so with confirm_keyframes = 2 it is refused as inconsistent. The true loop at the end
+// of the lap, whose predecessors see the same place, is confirmed by both.
+TEST_F(LoopCloserTest, ALoopSeenByOneKeyframeOnlyIsNotConfirmed) {
+  std::vector<PointId> lm_point(ring_.landmarks.size(), kNoId);
+  for (int i = 0; i <= 20; ++i) ring_.addKeyFrame(map_, i, &lm_point, i > 0);
+  std::vector<PointId> none(ring_.landmarks.size(), kNoId);
+  last_ = ring_.addKeyFrame(map_, 0, &none, false);
+  SlamParams params;
+  params.loop.confirm_keyframes = 2;
+  LoopCloser lc(map_, params, ring_.K, std::vector<double>(8, 1.0),
+                std::make_shared<FixedDetector>(last_, 0));
+  EXPECT_FALSE(lc.process(last_));
+  const LoopStats st = lc.stats();
+  EXPECT_EQ(st.rejected_inconsistent, 1);
+  ASSERT_EQ(st.inconsistent.size(), 1u);
+  EXPECT_EQ(st.inconsistent[0].confirmed_by, 0);
+  params.loop.confirm_keyframes = 0;
+  LoopCloser off(map_, params, ring_.K, std::vector<double>(8, 1.0),
+                 std::make_shared<FixedDetector>(last_, 0));
+  EXPECT_TRUE(off.process(last_));  // without the check it closes
+}
+
+TEST_F(LoopCloserTest, ATrueLoopIsConfirmedByTheKeyframesBeforeIt) {
+  build();
+  SlamParams params;
+  params.loop.confirm_keyframes = 2;
+  LoopCloser lc(map_, params, ring_.K, std::vector<double>(8, 1.0),
+                std::make_shared<FixedDetector>(last_, 0));
+  ASSERT_TRUE(lc.process(last_));
+  const LoopStats st = lc.stats();
+  ASSERT_EQ(st.loops.size(), 1u);
+  EXPECT_EQ(st.loops[0].confirmed_by, 2);
+  EXPECT_EQ(st.rejected_inconsistent, 0);
 }
 
 TEST_F(LoopCloserTest, LoopBetweenSegmentsMovesTheNewSegmentAndMergesIt) {
@@ -385,6 +449,57 @@ TEST_F(LoopCloserTest, LoopBetweenSegmentsMovesTheNewSegmentAndMergesIt) {
   EXPECT_LT((map_.keyFrame(last_)->centre() - Ring::truePose(kLap).translation()).norm(), 0.05);
   for (int i = 20; i <= kLap; ++i)
     EXPECT_LT((map_.keyFrame(i)->centre() - Ring::truePose(i).translation()).norm(), 0.4) << i;
+}
+
+TEST_F(LoopCloserTest, AMergeIsConfirmedByTheSegmentsKeyframesBeforeIt) {
+  const SE3 jump(SO3::exp(Eigen::Vector3d(0, 0, 40.0 * kPi / 180.0)), Eigen::Vector3d::Zero());
+  build(20, jump);
+  SlamParams params;
+  params.loop.merge_confirm_keyframes = 3;
+  LoopCloser lc(map_, params, ring_.K, std::vector<double>(8, 1.0),
+                std::make_shared<FixedDetector>(last_, 0));
+  ASSERT_TRUE(lc.process(last_));
+  const LoopStats st = lc.stats();
+  ASSERT_EQ(st.loops.size(), 1u);
+  EXPECT_TRUE(st.loops[0].merged_segments);
+  EXPECT_EQ(st.loops[0].confirmed_by, 3);
+  EXPECT_EQ(map_.numSegments(), 1);
+}
+
+// Tracking was lost before keyframe 20 and segment 1 started at a predicted pose 20 deg off.
+// Its first keyframes still see what keyframe 19 (the last before the loss) saw. The detector
+// never proposes keyframes that recent; with bridge_keyframes they are tried anyway, and once
+// a keyframe of the new segment and the one before it agree (merge_confirm_keyframes = 1; the
+// ring's keyframes are 10 deg apart, so a third would no longer see keyframe 19's wall) the
+// segments merge.
+TEST_F(LoopCloserTest, AYoungSegmentIsBridgedToTheKeyframesBeforeItsLoss) {
+  const SE3 jump(SO3::exp(Eigen::Vector3d(0, 0, 20.0 * kPi / 180.0)), Eigen::Vector3d::Zero());
+  build(20, jump);
+  const double before = rmsError(map_, kLap + 1);
+  ASSERT_GT(before, 0.5);
+  SlamParams params;
+  params.loop.merge_confirm_keyframes = 1;
+  params.loop.bridge_keyframes = 0;
+  LoopCloser off(map_, params, ring_.K, std::vector<double>(8, 1.0),
+                 std::make_shared<FixedDetector>(-1, 0));
+  for (KeyFrameId kf = 20; kf <= 24; ++kf) EXPECT_FALSE(off.process(kf));
+  EXPECT_EQ(map_.numSegments(), 2);  // the detector alone never bridges the loss
+  params.loop.bridge_keyframes = 10;
+  LoopCloser lc(map_, params, ring_.K, std::vector<double>(8, 1.0),
+                std::make_shared<FixedDetector>(-1, 0));
+  KeyFrameId merged_at = kNoId;
+  for (KeyFrameId kf = 20; kf <= 24 && merged_at == kNoId; ++kf)
+    if (lc.process(kf)) merged_at = kf;
+  const LoopStats st = lc.stats();
+  EXPECT_EQ(merged_at, 21) << st.candidates << " cand, geo " << st.rejected_geometry << " corr "
+                           << st.rejected_correction << " noloop " << st.rejected_no_loop
+                           << " incons " << st.rejected_inconsistent << " amb "
+                           << st.rejected_ambiguous;
+  ASSERT_EQ(st.loops.size(), 1u);
+  EXPECT_TRUE(st.loops[0].bridge);
+  EXPECT_TRUE(st.loops[0].merged_segments);
+  EXPECT_EQ(map_.numSegments(), 1);
+  EXPECT_LT(rmsError(map_, kLap + 1), 0.5 * before);
 }
 
 TEST_F(LoopCloserTest, LoopBetweenSegmentsStillHasACorrectionBound) {
@@ -523,6 +638,12 @@ TEST(LoopCloserParamsTest, InvalidParamsAreNamed) {
   p = LoopCloserParams{};
   p.merge_confirm_m = -1;
   EXPECT_NE(p.validate().find("merge_confirm_m"), std::string::npos);
+  p = LoopCloserParams{};
+  p.confirm_keyframes = -1;
+  EXPECT_NE(p.validate().find("confirm_keyframes"), std::string::npos);
+  p = LoopCloserParams{};
+  p.bridge_keyframes = -1;
+  EXPECT_NE(p.validate().find("bridge_keyframes"), std::string::npos);
 }
 
 }  // namespace

@@ -4,9 +4,10 @@
 /// place/bow_loop_detector.h); LoopCloser verifies each geometrically (descriptor matches,
 /// EPnP RANSAC, pose optimization with depth, guided search over the candidate's covisible
 /// neighbourhood), refuses corrections larger than the drift the path since the candidate
-/// can explain, then adds a loop edge, optimizes the pose graph (Ceres) over the essential
-/// graph (spanning tree, strong covisibility, earlier loops), moves the points with their
-/// keyframes, fuses duplicated points and runs local bundle adjustment.
+/// can explain and candidates the keyframes just before it do not verify with the same
+/// correction (consecutive keyframes), then adds a loop edge, optimizes the pose graph (Ceres) over
+/// the essential graph (spanning tree, strong covisibility, earlier loops), moves the points with
+/// their keyframes, fuses duplicated points and runs local bundle adjustment.
 
 #include <memory>
 #include <mutex>
@@ -44,8 +45,11 @@ struct LoopEvent {
   double path_m = 0;             ///< path length between candidate and keyframe, m
   double drift_path_m = 0;       ///< shortest way between them through the map (driftPath), m
   double separation_m = 0;       ///< verified distance between the two keyframes, m
-  double turn_deg = 0;           ///< rotation summed along the trajectory between them, deg
-  int points_fused = 0;          ///< duplicated points merged or observations added
+  double turn_deg = 0;           ///< largest rotation from the candidate along the way, deg
+  double turn_sum_deg = 0;       ///< rotation summed keyframe to keyframe along it, deg
+  int confirmed_by = 0;          ///< keyframes before it that verified the same correction
+  bool bridge = false;   ///< a segment's young keyframe against the keyframes before its loss
+  int points_fused = 0;  ///< duplicated points merged or observations added
   bool merged_segments = false;  ///< the loop joined two map segments (the newer was moved)
   TimeNs t_keyframe_ns = 0;      ///< the keyframes' times (to compare with ground truth)
   TimeNs t_candidate_ns = 0;
@@ -57,20 +61,22 @@ struct LoopEvent {
 /// Counters of loop closing.
 struct LoopStats {
   int keyframes_checked = 0;
-  int candidates = 0;                  ///< consistent candidates from the detector
-  int rejected_geometry = 0;           ///< too few matches or inliers
-  int rejected_correction = 0;         ///< geometry held but the correction was implausibly large
-  int rejected_no_loop = 0;            ///< geometry held but the path was too short to be a loop
-  int rejected_ambiguous = 0;          ///< passed every check, but so did a candidate elsewhere
-  int accepted = 0;                    ///< loops closed
-  int segments_merged = 0;             ///< of them, loops between two map segments
-  std::vector<LoopEvent> loops;        ///< in order
-  std::vector<LoopEvent> refused;      ///< verified candidates the correction check refused
-  std::vector<LoopEvent> no_loops;     ///< verified candidates too close along the path
-  std::vector<LoopEvent> ambiguous;    ///< passing candidates refused as ambiguous
-  int rejected_unconfirmed = 0;        ///< merges of two segments waiting for a confirmation
-  std::vector<LoopEvent> unconfirmed;  ///< those candidates
-  std::vector<double> detect_ms;       ///< per keyframe checked, wall clock
+  int candidates = 0;                   ///< consistent candidates from the detector
+  int rejected_geometry = 0;            ///< too few matches or inliers
+  int rejected_correction = 0;          ///< geometry held but the correction was implausibly large
+  int rejected_no_loop = 0;             ///< geometry held but the path was too short to be a loop
+  int rejected_ambiguous = 0;           ///< passed every check, but so did a candidate elsewhere
+  int accepted = 0;                     ///< loops closed
+  int segments_merged = 0;              ///< of them, loops between two map segments
+  std::vector<LoopEvent> loops;         ///< in order
+  std::vector<LoopEvent> refused;       ///< verified candidates the correction check refused
+  std::vector<LoopEvent> no_loops;      ///< verified candidates too close along the path
+  std::vector<LoopEvent> ambiguous;     ///< passing candidates refused as ambiguous
+  int rejected_inconsistent = 0;        ///< passed, but the keyframes before it did not agree
+  std::vector<LoopEvent> inconsistent;  ///< those candidates (confirmed_by: how many agreed)
+  int rejected_unconfirmed = 0;         ///< merges of two segments waiting for a confirmation
+  std::vector<LoopEvent> unconfirmed;   ///< those candidates
+  std::vector<double> detect_ms;        ///< per keyframe checked, wall clock
 };
 
 /// Closes loops in the map. Thread-safety: process() runs on one thread (the local mapper's,
@@ -105,9 +111,17 @@ class LoopCloser {
  private:
   int closeLoop(KeyFrameId kf, KeyFrameId candidate, const Verification& v);
   int fuseInto(KeyFrameId target, const std::vector<PointId>& loop_points);
-  /// Length of the trajectory between two keyframes, m; `turn_deg` gets the rotation summed
-  /// keyframe to keyframe along it.
-  double pathLength(KeyFrameId from, KeyFrameId to, double* turn_deg = nullptr) const;
+  /// Length of the trajectory between two keyframes, m; `turn_deg` gets the largest rotation
+  /// from the first of them along it, `turn_sum_deg` the rotation summed keyframe to keyframe.
+  double pathLength(KeyFrameId from, KeyFrameId to, double* turn_deg = nullptr,
+                    double* turn_sum_deg = nullptr) const;
+  /// How many of the `n` keyframes before `kf` in its segment (nearest first, stopping at the
+  /// first that fails) verify against the place of `cand` with the same correction (old world
+  /// -> new world) as `kf`. Caller holds map.lock().
+  int confirmedBy(KeyFrameId kf, KeyFrameId cand, const SE3& correction, int n) const;
+  /// For a keyframe among the first bridge_keyframes of a re-initialized segment: the
+  /// keyframes tracking was last relative to before its loss (bridge candidates); else none.
+  std::vector<KeyFrameId> bridgeCandidates(KeyFrameId kf) const;
 
   Map& map_;
   SlamParams params_;

@@ -30,11 +30,32 @@ struct LoopCloserParams {
   /// tracking slipped by one door) is no loop, however well its geometry fits (0: off).
   /// Loops between two map segments are exempt (their path crosses a prediction).
   double min_path_to_separation = 3.0;
-  /// ... and the camera must have turned: to face the same place again after leaving it, a
-  /// walker turns around or goes round a loop (360 deg), so the rotation summed along the
-  /// trajectory between the two keyframes must reach this, deg. Tracking that slipped back
-  /// by one door of a repeated corridor moves the estimate back without turning it (0: off).
+  /// ... and the camera must have turned away: to face the same place again after leaving
+  /// it, a walker turns around or goes round a loop, so somewhere on the way between the two
+  /// keyframes the camera faced at least this far from the candidate's orientation, deg
+  /// (a lap: ~180 deg; there and back: ~180). Tracking that slipped back by one door of a
+  /// repeated corridor moves the estimate back without turning it away (0: off). This is the
+  /// largest rotation from the candidate along the way, not a sum of keyframe-to-keyframe
+  /// rotations: sway and jitter do not add up in it.
   double min_turn_deg = 90.0;
+  /// Consecutive keyframes: a loop is closed only when this many keyframes before the
+  /// keyframe (of its segment, nearest first) also verify against the candidate's place
+  /// (the candidate, its covisible neighbours or its neighbours along the trajectory) and ask
+  /// for the same correction (within confirm_agree_m at their centres and confirm_agree_deg).
+  /// A single keyframe matching a look-alike is not enough (0: off, one keyframe).
+  int confirm_keyframes = 2;
+  /// ... for a loop between two map segments (whose pose across the loss was a prediction,
+  /// so the correction bound hardly protects it).
+  int merge_confirm_keyframes = 3;
+  double confirm_agree_m = 0.3;
+  double confirm_agree_deg = 3.0;
+  /// Bridging a loss: the first bridge_keyframes keyframes of a re-initialized segment are
+  /// also tried against the keyframes tracking was last relative to before the loss (the
+  /// segment start's parent, its covisible neighbours and the keyframes just before it),
+  /// which the detector skips as too recent. Such a candidate is no loop (the way and turn
+  /// checks do not apply); it must pass the geometry, the correction bound of a merge, the
+  /// ambiguity check and merge_confirm_keyframes. 0: off.
+  int bridge_keyframes = 0;
   /// Ambiguity: when two candidates (of one map segment) pass every check at one keyframe
   /// but put it more than ambiguity_m or ambiguity_deg apart, they are look-alikes of each
   /// other and neither is closed (0 m: off; the first passing candidate is closed).
