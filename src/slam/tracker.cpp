@@ -19,6 +19,13 @@ double msSince(Clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
 }
 
+// T_cur_world with the orientation turned by R_from_cur from T_from_world's, and the camera
+// centre at `centre` (world).
+SE3 turnedPose(const SE3& T_from_world, const SO3& R_from_cur, const Eigen::Vector3d& centre) {
+  const SO3 R_cur_world = R_from_cur.inverse() * T_from_world.so3();
+  return SE3(R_cur_world, -(R_cur_world * centre));
+}
+
 std::vector<double> levelSigma2(const vision::OrbExtractorParams& orb) {
   std::vector<double> s(orb.num_levels);
   for (int l = 0; l < orb.num_levels; ++l) s[l] = std::pow(orb.scale_factor, 2.0 * l);
@@ -96,6 +103,14 @@ FrameResult Tracker::track(const FrameInput& in) {
   r.features = static_cast<int>(f.features.size());
   r.depth_features = depthFeatures(f);
   r.extract_ms = msSince(t_start);
+  // The gyro's turn since the last frame, and since the last tracked one (a frame without
+  // a prior breaks the chain).
+  const std::optional<SO3> R_last_cur =
+      params_.tracker.use_gyro ? in.gyro_R_prev_cur : std::optional<SO3>();
+  if (R_last_cur && gyro_since_good_)
+    gyro_since_good_ = *gyro_since_good_ * *R_last_cur;
+  else
+    gyro_since_good_.reset();
 
   if (state_ == TrackingState::kNotInitialized) {
     f.T_cam_world = SE3();
@@ -126,29 +141,40 @@ FrameResult Tracker::track(const FrameInput& in) {
     std::string why;
     const bool was_lost = state_ == TrackingState::kLost;
     int reloc_inliers = 0;
+    bool resumed = false;
     if (!was_lost) {
-      if (has_velocity_) ok = trackMotionModel(&f);
+      // With a gyro the turn is known even without a velocity (after a re-initialization).
+      if (has_velocity_ || (R_last_cur && last_tracked_)) ok = trackMotionModel(&f, R_last_cur);
       if (!ok) ok = trackReferenceKeyFrame(&f);
       if (!ok)
         why = "too few matches (" + std::to_string(f.numInliers()) + ") from " +
               std::to_string(r.features) + " features";
     } else {
-      reloc_inliers = relocalizer_.relocalize(map_, &f);
-      ok = reloc_inliers > 0;
-      if (ok) last_reloc_index_ = f.index;
+      if (params_.tracker.resume_from_prediction) ok = resumed = resumeFromPrediction(&f);
+      if (!ok) {
+        reloc_inliers = relocalizer_.relocalize(map_, &f);
+        ok = reloc_inliers > 0;
+        if (ok) last_reloc_index_ = f.index;
+      }
     }
     r.motion_ms = msSince(t0);
     t0 = Clock::now();
     int matches = 0;
     if (ok) {
-      ok = trackLocalMap(&f, &matches);
+      ok = trackLocalMap(&f, &matches, resumed || f.index - last_reloc_index_ < 2);
       if (!ok) why = "local map gave " + std::to_string(f.numInliers()) + " inliers";
     }
     r.local_map_ms = msSince(t0);
     r.matches = matches;
+    if (ok && resumed) {
+      r.resumed = true;
+      setState(TrackingState::kOk, f,
+               "resumed from the predicted pose after " + std::to_string(lost_frames_) +
+                   " lost frames with " + std::to_string(f.numInliers()) + " inliers");
+    }
     if (ok) {
-      r.relocalized = was_lost;
-      if (was_lost) {
+      r.relocalized = was_lost && !resumed;
+      if (r.relocalized) {
         probation_left_ = params_.tracker.reloc_probation_frames;
         setState(TrackingState::kRelocalizing, f,
                  "relocalized against keyframe " + std::to_string(f.ref_kf) + " with " +
@@ -191,6 +217,11 @@ FrameResult Tracker::track(const FrameInput& in) {
   if (r.tracked || r.reinit) {
     history_.push_back({f.t_ns, f.T_cam_world});
     if (history_.size() > 10) history_.pop_front();
+    gyro_since_good_ = SO3();
+    has_good_ = false;
+  } else if (has_last_ && last_tracked_) {
+    good_ = std::move(last_);  // the frame to resume from while lost
+    has_good_ = true;
   }
   last_tracked_ = r.tracked || r.reinit;  // the pose is tied to the map
   last_ = std::move(f);
@@ -223,13 +254,7 @@ void Tracker::handleLoss(Frame* f, FrameResult* r, bool was_lost, const std::str
   ++lost_frames_;
   has_velocity_ = false;
   f->resetMatches();
-  // The constant-velocity prediction from the recent motion, for a while; then it holds.
-  f->T_cam_world = has_last_ ? last_.T_cam_world : SE3();
-  if (has_prediction_) {
-    const double dt =
-        std::min(nsToSeconds(f->t_ns - predict_base_t_ns_), params_.tracker.max_predict_s);
-    f->T_cam_world = SE3::exp(predict_twist_ * dt) * predict_base_;
-  }
+  f->T_cam_world = predictLostPose(f->t_ns);
   f->ref_kf = has_last_ ? last_.ref_kf : ref_kf_;
   if (!tp.reinit) return;
   // Relocalization has its chance on frames that could start a map (a covered lens does not
@@ -267,6 +292,31 @@ void Tracker::handleLoss(Frame* f, FrameResult* r, bool was_lost, const std::str
   setState(TrackingState::kOk, *f, os.str());
 }
 
+SE3 Tracker::predictLostPose(TimeNs t_ns) const {
+  // The constant-velocity prediction from the recent motion, for a while; then it holds.
+  SE3 T = has_last_ ? last_.T_cam_world : SE3();
+  if (has_prediction_) {
+    const double dt =
+        std::min(nsToSeconds(t_ns - predict_base_t_ns_), params_.tracker.max_predict_s);
+    T = SE3::exp(predict_twist_ * dt) * predict_base_;
+  }
+  // The gyro knows the turn better than any extrapolation (turns start and stop).
+  if (gyro_since_good_ && !history_.empty())
+    T = turnedPose(history_.back().T_cam_world, *gyro_since_good_, T.inverse().translation());
+  return T;
+}
+
+bool Tracker::resumeFromPrediction(Frame* f) {
+  if (!has_good_ || !gyro_since_good_ || history_.empty()) return false;
+  if (nsToSeconds(f->t_ns - history_.back().t_ns) > params_.tracker.max_predict_s) return false;
+  f->T_cam_world = predictLostPose(f->t_ns);
+  f->resetMatches();
+  if (searchLastFrame(good_, f, params_.tracker.resume_window_px) <
+      params_.tracker.min_motion_matches)
+    return false;
+  return optimizeAndDiscard(f) >= params_.tracker.min_pose_inliers;
+}
+
 void Tracker::startPrediction() {
   // The frames just before a loss are often tracked badly (a jump of several times the
   // usual step): they are left out, and the velocity is the mean over the rest.
@@ -300,20 +350,20 @@ void Tracker::startPrediction() {
   has_prediction_ = true;
 }
 
-int Tracker::searchLastFrame(Frame* f, double window) {
+int Tracker::searchLastFrame(const Frame& from, Frame* f, double window) {
   auto lk = map_.lock();
   std::vector<int> best_dist(f->features.size(), 257);
   int n = 0;
-  for (size_t i = 0; i < last_.points.size(); ++i) {
-    const PointId p = last_.points[i];
-    if (p == kNoId || last_.outlier[i]) continue;
+  for (size_t i = 0; i < from.points.size(); ++i) {
+    const PointId p = from.points[i];
+    if (p == kNoId || from.outlier[i]) continue;
     const MapPoint* mp = map_.point(p);
     if (!mp) continue;
     const Eigen::Vector3d pc = f->T_cam_world * mp->p_world;
     if (pc.z() <= 0) continue;
     const Eigen::Vector3d proj = projectStereo(K_, pc);
     if (proj.x() < 0 || proj.y() < 0 || proj.x() >= K_.width || proj.y() >= K_.height) continue;
-    const int oct = last_.features.keypoints[i].octave;
+    const int oct = from.features.keypoints[i].octave;
     const double radius = window * std::sqrt(level_sigma2_[oct]);
     int best = params_.tracker.max_descriptor_distance + 1, best_j = -1;
     for (int j : f->grid.inArea(f->features, proj.x(), proj.y(), radius, oct - 1, oct + 1)) {
@@ -334,13 +384,17 @@ int Tracker::searchLastFrame(Frame* f, double window) {
   return n;
 }
 
-bool Tracker::trackMotionModel(Frame* f) {
-  f->T_cam_world = velocity_ * last_.T_cam_world;
+bool Tracker::trackMotionModel(Frame* f, const std::optional<SO3>& R_last_cur) {
+  f->T_cam_world = has_velocity_ ? velocity_ * last_.T_cam_world : last_.T_cam_world;
+  // The gyro's turn, the constant velocity's position.
+  if (R_last_cur)
+    f->T_cam_world =
+        turnedPose(last_.T_cam_world, *R_last_cur, f->T_cam_world.inverse().translation());
   f->resetMatches();
-  int n = searchLastFrame(f, params_.tracker.motion_window_px);
+  int n = searchLastFrame(last_, f, params_.tracker.motion_window_px);
   if (n < params_.tracker.min_motion_matches) {
     f->resetMatches();
-    n = searchLastFrame(f, 2.0 * params_.tracker.motion_window_px);
+    n = searchLastFrame(last_, f, 2.0 * params_.tracker.motion_window_px);
   }
   if (n < params_.tracker.min_motion_matches) return false;
   return optimizeAndDiscard(f) >= params_.tracker.min_pose_inliers;
@@ -413,8 +467,8 @@ int Tracker::optimizeAndDiscard(Frame* f) {
   return res.num_inliers;
 }
 
-bool Tracker::trackLocalMap(Frame* f, int* matches) {
-  const bool after_reloc = f->index - last_reloc_index_ < 2;
+bool Tracker::trackLocalMap(Frame* f, int* matches, bool strict) {
+  const bool after_reloc = strict;
   {
     auto lk = map_.lock();
     // Local keyframes: those sharing points with the frame, then their best neighbours.

@@ -2,6 +2,7 @@
 /// @file One input frame as seen by tracking: features, pose, map-point associations.
 
 #include <cstdint>
+#include <optional>
 #include <opencv2/core/mat.hpp>
 #include <vector>
 #include <wayfinder/core/se3.h>
@@ -18,6 +19,12 @@ struct FrameInput {
   cv::Mat rgb;           ///< CV_8UC3 BGR or CV_8UC1 grey
   cv::Mat depth_m;       ///< CV_32FC1 metres registered to rgb; 0 or NaN = no depth; may be empty
   cv::Mat dynamic_mask;  ///< optional CV_8UC1, non-zero = pixel on a moving object
+  /// Optional gyroscope prior: the camera's rotation from the previous input frame to this
+  /// one (R_prev_cur, the current camera's axes in the previous camera's frame), integrated
+  /// from the rate samples between the two (the gyro rigidly on the camera, its bias as known).
+  /// With TrackerParams::use_gyro, tracking predicts the orientation from it instead of the
+  /// constant-velocity model, and frames it loses turn by it.
+  std::optional<SO3> gyro_R_prev_cur;
 };
 
 /// A frame being tracked. Plain struct, owned by the Tracker.

@@ -63,6 +63,18 @@ struct TrackerParams {
   /// Lost frames get the constant-velocity prediction from the last tracked motion for at
   /// most this long after the loss, then the pose holds, s.
   double max_predict_s = 1.0;
+  /// Frames carrying a gyroscope prior (FrameInput::gyro_R_prev_cur): the motion model takes
+  /// the orientation from it (the position still from the constant velocity), so the
+  /// projection search finds the points again in fast turns, and lost frames turn by it.
+  /// false: the prior is ignored (constant velocity alone, as without a gyro).
+  bool use_gyro = true;
+  /// While lost with a gyro prior, for max_predict_s after the loss: each frame is first
+  /// searched against the last tracked frame's points from the predicted pose (window
+  /// resume_window_px, scaled per level like motion_window_px) and tracking resumes in the
+  /// same map, without a jump, when the local map confirms it (as after relocalization,
+  /// >= 50 inliers). false: only relocalization by appearance or a new segment.
+  bool resume_from_prediction = true;
+  double resume_window_px = 30.0;
   PoseOptimizerParams pose;
   /// Empty when valid; otherwise what is wrong.
   std::string validate() const;

@@ -6,6 +6,7 @@
 #include <deque>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <string>
 #include <wayfinder/core/camera.h>
 #include <wayfinder/slam/frame.h>
@@ -41,6 +42,7 @@ struct FrameResult {
   int depth_inliers = 0;     ///< inliers whose feature has depth
   bool keyframe = false;     ///< a keyframe was made from this frame
   bool relocalized = false;  ///< found again in the map after a loss (the pose may jump)
+  bool resumed = false;      ///< tracked again after a loss from the predicted pose (no jump)
   bool reinit = false;       ///< a new map segment started here (pose predicted, not tracked)
   int segment = 0;           ///< map segment of the reference keyframe
   double extract_ms = 0;     ///< ORB extraction
@@ -69,10 +71,14 @@ class Tracker {
   const StereoIntrinsics& intrinsics() const { return K_; }
 
  private:
-  int searchLastFrame(Frame* f, double window);
-  bool trackMotionModel(Frame* f);
+  /// Projects the matched points of `from` into f from f's pose and matches them.
+  int searchLastFrame(const Frame& from, Frame* f, double window);
+  bool trackMotionModel(Frame* f, const std::optional<SO3>& R_last_cur);
   bool trackReferenceKeyFrame(Frame* f);
-  bool trackLocalMap(Frame* f, int* matches);
+  /// While lost: f from the predicted pose against the last tracked frame (resume_...).
+  bool resumeFromPrediction(Frame* f);
+  /// strict: after a relocalization or resumption (wider windows, >= 50 inliers).
+  bool trackLocalMap(Frame* f, int* matches, bool strict);
   int optimizeAndDiscard(Frame* f);
   bool needKeyFrame(const Frame& f) const;
   int depthFeatures(const Frame& f) const;
@@ -80,6 +86,9 @@ class Tracker {
   void enqueueKeyFrame(KeyFrameId kf);
   /// At a loss: the motion model for the lost frames from the recent tracked poses.
   void startPrediction();
+  /// Pose of a lost frame at t_ns: the constant-velocity prediction (for max_predict_s, then
+  /// held), turned by the gyro since the last tracked frame when known.
+  SE3 predictLostPose(TimeNs t_ns) const;
   /// Lost frame: predicted pose; after the relocalization window, a new segment.
   void handleLoss(Frame* f, FrameResult* r, bool was_lost, const std::string& why);
   void setState(TrackingState s, const Frame& f, const std::string& why);
@@ -117,6 +126,11 @@ class Tracker {
     SE3 T_cam_world;
   };
   std::deque<TrackedPose> history_;  ///< the last tracked frames (cleared on relocalization)
+  /// Gyro rotation from the last tracked frame to the current one (R_good_cur); empty when
+  /// a frame since came without a gyro prior.
+  std::optional<SO3> gyro_since_good_;
+  Frame good_;  ///< the last tracked frame, kept while lost (resume_from_prediction)
+  bool has_good_ = false;
   bool has_prediction_ = false;
   TimeNs predict_base_t_ns_ = 0;
   SE3 predict_base_;        ///< the last tracked pose that moved like the ones before it
