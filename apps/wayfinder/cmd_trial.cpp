@@ -24,7 +24,8 @@ namespace {
 struct TrialArgs {
   std::string building = "office", from, to, localize = "slam", trace, map, obstacles = "off";
   std::string ocr = "plate";
-  std::string wall_scan = "on", lost_pose = "hold", gyro = "on", lanes = "off", return_veers = "on";
+  std::string wall_scan = "on", lost_pose = "hold", gyro = "on", slam_gyro = "on", steps = "on",
+              lanes = "off", return_veers = "on";
   int people = 5, n = 20, sign_every = 2, slam_restart_after = 3;
   uint64_t seed = 1;
   double fps = 10, max_time = 0, min_m = 8, max_m = 30, veer = 6, speed = 1.0, lane_lead = 0.8,
@@ -61,6 +62,11 @@ ws::TrialParams params(const TrialArgs& a) {
   p.predict_lost = a.lost_pose == "predict";
   if (a.gyro != "on" && a.gyro != "off") throw wayfinder::InputError("--gyro must be on or off");
   p.gyro = a.gyro == "on";
+  if (a.slam_gyro != "on" && a.slam_gyro != "off")
+    throw wayfinder::InputError("--slam-gyro must be on or off");
+  p.slam_gyro = a.slam_gyro == "on";
+  if (a.steps != "on" && a.steps != "off") throw wayfinder::InputError("--steps must be on or off");
+  p.steps = a.steps == "on";
   if (a.lanes != "on" && a.lanes != "off") throw wayfinder::InputError("--lanes must be on or off");
   p.obstacles.plan_lanes = a.lanes == "on";
   p.obstacles.lane_lead_m = a.lane_lead;
@@ -89,7 +95,7 @@ void summaryLine(const ws::TrialResult& r) {
                "near-collisions, %d cane contacts, %d collisions (%d body, %d steps; %d "
                "hazard warnings, %d stop/veer cues); localization RMSE %.3f m (max %.3f m), "
                "%d of %d frames lost (%d SLAM re-initializations, %d relocalizations, %d "
-               "restarts); OCR %d reads (%d wrong), %d of %d number signs passed "
+               "resumptions, %d restarts); OCR %d reads (%d wrong), %d of %d number signs passed "
                "within 2 m read; %.1f s CPU, %.1f s wall\n",
                r.building.c_str(), r.from.c_str(), r.to.c_str(), r.destination.c_str(),
                static_cast<unsigned long long>(r.seed), r.people,
@@ -97,8 +103,9 @@ void summaryLine(const ws::TrialResult& r) {
                r.time_s, r.path_m, r.optimal_m, r.final_distance_m, r.instructions, r.replans,
                r.near_collisions, r.obstacle_collisions, r.collisions, r.body_collisions,
                r.step_falls, r.hazard_warnings, r.hazard_cues, r.locRmse(), r.loc_max_m,
-               r.lost_frames, r.frames, r.slam_reinits, r.slam_relocalizations, r.slam_restarts,
-               r.ocr_reads, r.ocr_wrong, r.signs_read, r.signs_passed, r.cpu_s, r.wall_s);
+               r.lost_frames, r.frames, r.slam_reinits, r.slam_relocalizations, r.slam_resumptions,
+               r.slam_restarts, r.ocr_reads, r.ocr_wrong, r.signs_read, r.signs_passed, r.cpu_s,
+               r.wall_s);
 }
 
 void runOne(const TrialArgs& a) {
@@ -236,6 +243,16 @@ void common(CLI::App* c, TrialArgs* a) {
   c->add_option("--gyro", a->gyro,
                 "on: a gyroscope's yaw increments (bias and noise) go to the plan filter "
                 "(SLAM's turn replaced on lost frames); off: SLAM alone")
+      ->capture_default_str();
+  c->add_option("--slam-gyro", a->slam_gyro,
+                "on: with --gyro on, the gyroscope is also SLAM's rotation prior (motion model "
+                "in turns, lost frames turned by it, resumption from the prediction); off: "
+                "SLAM without it")
+      ->capture_default_str();
+  c->add_option("--steps", a->steps,
+                "on: a step counter's distance (step length off by a per-trial factor, noise) "
+                "moves the plan filter where SLAM has no trusted translation (lost frames, "
+                "few points with depth); off: SLAM's translation always")
       ->capture_default_str();
   c->add_option("--ocr", a->ocr,
                 "door signs: plate (every plate reading a landmark) or oblique (corridor views, "

@@ -21,6 +21,7 @@ std::string GuideLocalizationParams::validate() const {
   if (auto e = filter.validate(); !e.empty()) return "filter: " + e;
   if (auto e = kalman.validate(); !e.empty()) return "kalman: " + e;
   if (!(min_fix_sigma_m > 0)) return "min_fix_sigma_m must be > 0";
+  if (min_slam_depth_inliers < 0) return "min_slam_depth_inliers must be >= 0";
   if (!(max_door_range_m > 0)) return "max_door_range_m must be > 0";
   if (!(camera_height_m > 0 && std::abs(camera_pitch_rad) < 1.2))
     return "need camera_height_m > 0 and |camera_pitch_rad| < 1.2";
@@ -101,6 +102,13 @@ GuideLocalization::GuideLocalization(const map::FloorPlan& plan, const PlanPose&
 
 PlanPose GuideLocalization::update(TimeNs t_ns, const PlanPose& slam_body, bool tracked,
                                    std::optional<double> imu_dyaw) {
+  MotionCues cues;
+  cues.gyro_dyaw_rad = imu_dyaw;
+  return update(t_ns, slam_body, tracked, cues);
+}
+
+PlanPose GuideLocalization::update(TimeNs t_ns, const PlanPose& slam_body, bool tracked,
+                                   const MotionCues& cues) {
   if (!started_) {
     started_ = true;
     t0_ = t_ns;
@@ -110,7 +118,10 @@ PlanPose GuideLocalization::update(TimeNs t_ns, const PlanPose& slam_body, bool 
   last_slam_ = slam_body;
   // A frame SLAM did not track carries its motion-model guess (or the last pose): the
   // increment gets the filter's larger noise for predictions.
-  filter_.update(t_ns, slam_body, imu_dyaw, /*predicted_only=*/!tracked);
+  const bool slam_translation =
+      cues.slam_depth_inliers < 0 || cues.slam_depth_inliers >= p_.min_slam_depth_inliers;
+  filter_.update(t_ns, slam_body, cues.gyro_dyaw_rad, /*predicted_only=*/!tracked, cues.step_m,
+                 slam_translation);
   if (p_.initialize_at_start && !filter_.localized()) {
     PlanPose s = start_;
     // The start pose is where the first SLAM pose was; carry it to the current one.

@@ -48,6 +48,7 @@ std::string PlanLocalizerParams::validate() const {
   if (!(scan_outlier_prob > 0 && scan_outlier_prob < 1))
     return "scan_outlier_prob must be in (0, 1)";
   if (!(lost_noise_scale >= 1)) return "lost_noise_scale must be >= 1";
+  if (!(step_noise_frac >= 0)) return "step_noise_frac must be >= 0";
   return {};
 }
 
@@ -105,18 +106,29 @@ void PlanLocalizer::resetOdometry() {
 }
 
 void PlanLocalizer::update(TimeNs, const PlanPose& T_slam_body, std::optional<double> imu_dyaw,
-                           bool predicted_only) {
+                           bool predicted_only, std::optional<double> step_m,
+                           bool slam_translation) {
   const std::optional<PlanPose> prev = last_slam_;
   last_slam_ = T_slam_body;
-  if (!prev || !localized_) return;
+  if (!localized_) return;
+  // The step counter walks on where SLAM has no translation (lost, or no points with depth).
+  const bool by_steps = step_m && (predicted_only || !slam_translation || !prev);
+  if (!prev && !by_steps) return;
   // Increment in the previous body frame.
-  const Eigen::Vector2d d_body = rot(-prev->yaw, T_slam_body.p - prev->p);
-  double dyaw = wrapAngle(T_slam_body.yaw - prev->yaw);
-  const double dist = d_body.norm();
+  Eigen::Vector2d d_body = prev ? rot(-prev->yaw, T_slam_body.p - prev->p) : Eigen::Vector2d(0, 0);
+  double dyaw = prev ? wrapAngle(T_slam_body.yaw - prev->yaw) : 0.0;
   const double scale = predicted_only ? p_.lost_noise_scale : 1.0;
+  double trans_sigma = scale * (p_.trans_noise_frac * d_body.norm() + p_.trans_noise_min_m);
+  if (by_steps) {
+    d_body = Eigen::Vector2d(std::max(0.0, *step_m), 0.0);
+    trans_sigma = p_.step_noise_frac * d_body.x() + p_.trans_noise_min_m;
+  }
+  const double dist = d_body.norm();
   double yaw_sigma =
       scale * (p_.rot_noise_frac * std::abs(dyaw) + p_.rot_noise_per_m_deg * kDeg * dist);
-  if (imu_dyaw && predicted_only) {  // SLAM's turn is a guess: the gyro's alone
+  // SLAM's turn is a guess when it lost the frame, and suspect when it could not fix the
+  // translation (part of the image motion taken for a turn): the gyro's alone.
+  if (imu_dyaw && (predicted_only || !prev || !slam_translation)) {
     dyaw = *imu_dyaw;
     yaw_sigma = p_.imu_yaw_sigma_deg * kDeg;
   } else if (imu_dyaw) {  // inverse-variance fusion of the two yaw increments
@@ -125,7 +137,6 @@ void PlanLocalizer::update(TimeNs, const PlanPose& T_slam_body, std::optional<do
     dyaw = (dyaw * vi + *imu_dyaw * vo) / (vi + vo);
     yaw_sigma = std::sqrt(vi * vo / (vi + vo));
   }
-  const double trans_sigma = scale * (p_.trans_noise_frac * dist + p_.trans_noise_min_m);
   for (auto& pt : particles_) {
     const Eigen::Vector2d d = d_body + Eigen::Vector2d(gauss(trans_sigma), gauss(trans_sigma));
     const Eigen::Vector2d np = pt.p + rot(pt.yaw, d);

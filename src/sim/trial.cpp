@@ -51,6 +51,8 @@ std::string TrialParams::validate() const {
   if (!(near_collision_m > 0) || !(sign_pass_m > 0)) return "distances must be > 0";
   if (!(eye_height_m > 0.3 && eye_height_m < 2.5)) return "eye_height_m must be in (0.3, 2.5)";
   if (!(gyro_bias_sigma >= 0 && gyro_noise_density >= 0)) return "gyro noise must be >= 0";
+  if (!(step_scale_sigma >= 0 && step_scale_sigma < 0.5 && step_noise >= 0))
+    return "need step_scale_sigma in [0, 0.5) and step_noise >= 0";
   if (auto e = walker.validate(); !e.empty()) return "walker: " + e;
   if (auto e = route.validate(); !e.empty()) return "route: " + e;
   if (auto e = instructions.validate(); !e.empty()) return "instructions: " + e;
@@ -147,7 +149,11 @@ TrialResult runTrial(const map::FloorPlan& plan, const TrialParams& params,
   gp.camera_pitch_rad = params.pitch_rad;
   nav::GuideLocalization loc(plan, start, gp);
   const bool render = use_slam || params.read_signs_gt;
-  if (use_slam) slam = std::make_unique<slam::SlamSystem>(slp, cam);
+  // WF_TRIAL_DEBUG: SLAM's state changes too.
+  const slam::LogSink slam_log = [&](const std::string& line) {
+    if (debug) std::fprintf(stderr, "%s\n", line.c_str());
+  };
+  if (use_slam) slam = std::make_unique<slam::SlamSystem>(slp, cam, slam_log);
   // The plan's numbers: a reading of any other number is no landmark, and a number
   // becomes one when read confidently or in two of five reading frames (DoorSignVoter).
   std::set<std::string> known_numbers;
@@ -190,6 +196,13 @@ TrialResult runTrial(const map::FloorPlan& plan, const TrialParams& params,
   std::normal_distribution<double> G(0, 1);
   const double gyro_bias = params.gyro_bias_sigma * G(gyro_rng);
   double last_true_yaw = true_start.yaw;
+  // The step counter: its own random stream too.
+  std::mt19937_64 step_rng(params.seed * 0x9E3779B97F4A7C15ULL + 7);
+  std::normal_distribution<double> S(0, 1);
+  const double step_scale = 1.0 + params.step_scale_sigma * S(step_rng);
+  Eigen::Vector2d last_true_p = true_start.p;
+  std::optional<nav::PlanPose> prev_slam_debug;  // WF_TRIAL_DEBUG's per-frame steps
+  Eigen::Vector2d prev_truth_debug = true_start.p;
   const double dt = 1.0 / params.fps;
   double t = 0;
   for (int k = 0;; ++k) {
@@ -210,6 +223,26 @@ TrialResult runTrial(const map::FloorPlan& plan, const TrialParams& params,
       in.rgb = sensor.colorImage(*fb, k, t, Eigen::Vector2d(cam.fx * walker.yawRate(), 0.0));
       sensor.depthImage(*fb, k).convertTo(in.depth_m, CV_32F, 1.0 / sp.depth_noise.depth_scale);
     }
+    // The gyroscope: the true turn since the last frame plus bias and noise, in the camera
+    // frame for SLAM (rigidly on the camera) and as a yaw increment for the plan filter.
+    std::optional<double> gyro_dyaw;
+    if (use_slam && params.gyro) {
+      gyro_dyaw =
+          std::atan2(std::sin(truth.yaw - last_true_yaw), std::cos(truth.yaw - last_true_yaw)) +
+          gyro_bias * dt + params.gyro_noise_density * std::sqrt(dt) * G(gyro_rng);
+      if (params.slam_gyro && k > 0)
+        in.gyro_R_prev_cur = lookRotation(0.0, params.pitch_rad, 0.0).inverse() *
+                             lookRotation(*gyro_dyaw, params.pitch_rad, 0.0);
+    }
+    last_true_yaw = truth.yaw;
+    nav::MotionCues motion;
+    motion.gyro_dyaw_rad = gyro_dyaw;
+    if (use_slam && params.steps) {
+      const double d = (truth.p - last_true_p).norm();
+      motion.step_m =
+          std::max(0.0, step_scale * d + params.step_noise * std::sqrt(d) * S(step_rng));
+    }
+    last_true_p = truth.p;
     if (use_slam) {
       slam::FrameResult r = slam->process(in);
       lost_in_row = r.tracked ? 0 : lost_in_row + 1;
@@ -217,7 +250,7 @@ TrialResult runTrial(const map::FloorPlan& plan, const TrialParams& params,
         // Lost in unmapped space: start a new map from this frame and carry the plan pose
         // over (the SLAM frame changes, so the odometry restarts).
         slam->finish();
-        slam = std::make_unique<slam::SlamSystem>(slp, cam);
+        slam = std::make_unique<slam::SlamSystem>(slp, cam, slam_log);
         r = slam->process(in);
         loc.resetOdometry();
         last_slam.reset();
@@ -226,9 +259,11 @@ TrialResult runTrial(const map::FloorPlan& plan, const TrialParams& params,
       }
       res.slam_reinits += r.reinit;
       res.slam_relocalizations += r.relocalized;
-      if (r.relocalized && params.slam_restart_after == 0) {
+      res.slam_resumptions += r.resumed;
+      if (r.relocalized) {
         // Found the map again: the SLAM pose may jump by the drift since (a new segment's
-        // frame is only a prediction), which is no motion of the walker.
+        // frame is only a prediction), or to a look-alike place (the repetitive corridor
+        // relocalized 20 m back), which is no motion of the walker.
         loc.resetOdometry();
         last_slam.reset();
       }
@@ -238,14 +273,17 @@ TrialResult runTrial(const map::FloorPlan& plan, const TrialParams& params,
       if (debug && !r.tracked)
         std::fprintf(stderr, "lost frame %d t %.2f: %d features %d matches %d inliers, yaw %.3f\n",
                      k, t, r.features, r.matches, r.inliers, truth.yaw);
-      std::optional<double> gyro_dyaw;
-      if (params.gyro) {
-        gyro_dyaw =
-            std::atan2(std::sin(truth.yaw - last_true_yaw), std::cos(truth.yaw - last_true_yaw)) +
-            gyro_bias * dt + params.gyro_noise_density * std::sqrt(dt) * G(gyro_rng);
-      }
-      last_true_yaw = truth.yaw;
-      loc.update(t_ns, *last_slam, r.tracked || r.reinit, gyro_dyaw);
+      if (debug && r.tracked && prev_slam_debug)
+        std::fprintf(stderr,
+                     "slam frame %d t %.2f: step %.3f m (true %.3f), %d inliers (%d with depth of "
+                     "%d features with depth)\n",
+                     k, t, (last_slam->p - prev_slam_debug->p).norm(),
+                     (truth.p - prev_truth_debug).norm(), r.inliers, r.depth_inliers,
+                     r.depth_features);
+      prev_slam_debug = last_slam;
+      prev_truth_debug = truth.p;
+      motion.slam_depth_inliers = r.depth_inliers;
+      loc.update(t_ns, *last_slam, r.tracked || r.reinit, motion);
       res.scan_points += loc.observeDepth(in.depth_m, cam);
     }
     if (render && k % params.sign_every == 0) {
@@ -417,6 +455,7 @@ nlohmann::json toJson(const TrialResult& r) {
                    {"slam_restarts", r.slam_restarts},
                    {"slam_reinits", r.slam_reinits},
                    {"slam_relocalizations", r.slam_relocalizations},
+                   {"slam_resumptions", r.slam_resumptions},
                    {"scan_points", r.scan_points},
                    {"loc_rmse_m", r3(r.locRmse())},
                    {"loc_max_m", r3(r.loc_max_m)},

@@ -149,6 +149,35 @@ TEST(GuideLocalization, FarSignsAreIgnoredAndParamsValidated) {
   EXPECT_THROW(GuideLocalization(office(), PlanPose{}, bad), InputError);
 }
 
+TEST(GuideLocalization, FewSlamInliersWithDepthHandTheTranslationToTheStepCounter) {
+  // SLAM tracks the corridor walk with its steps shrunk to a quarter (far points only):
+  // below min_slam_depth_inliers the step counter's distance moves the filter; at or above
+  // it SLAM's own translation is kept.
+  const auto w = corridorWalk();
+  auto walk = [&](int depth_inliers) {
+    GuideLocalizationParams gp;
+    gp.initialize_at_start = true;
+    GuideLocalization loc(office(), w.truth[0], gp);
+    PlanPose out;
+    for (size_t i = 0; i < 100; ++i) {  // 10 m east
+      PlanPose s;
+      s.p = 0.25 * (w.truth[i].p - w.truth[0].p);
+      MotionCues cues;
+      cues.gyro_dyaw_rad = 0.0;
+      cues.step_m = i > 0 ? 0.1 : 0.0;
+      cues.slam_depth_inliers = depth_inliers;
+      out = loc.update(w.t[i], s, true, cues);
+    }
+    return (out.p - w.truth[99].p).norm();
+  };
+  EXPECT_LT(walk(10), 0.5);
+  EXPECT_GT(walk(40), 5.0);  // trusted: SLAM's quarter steps
+  EXPECT_GT(walk(-1), 5.0);  // unknown: trusted
+  GuideLocalizationParams bad;
+  bad.min_slam_depth_inliers = -1;
+  EXPECT_THROW(GuideLocalization(office(), PlanPose{}, bad), InputError);
+}
+
 TEST(SignInBody, MedianValidDepthAtTheBoxCentre) {
   PinholeCamera cam;
   cam.distortion = {};

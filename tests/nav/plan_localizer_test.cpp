@@ -279,3 +279,48 @@ TEST(PlanLocalizer, GyroCarriesTheTurnWhileSlamOnlyPredicts) {
   for (int k = 1; k <= 10; ++k) blind.update(secondsToNs(0.1 * k), held, std::nullopt, true);
   EXPECT_NEAR(blind.estimate().yaw, 0.0, 3 * kDeg);
 }
+
+TEST(PlanLocalizer, StepsCarryThePositionWhereSlamHasNoTranslation) {
+  // East along the south corridor at 0.1 m per frame for 5 m. SLAM's steps shrink to a fifth
+  // (tracked on far points only) or stop (lost, the pose held); a step counter's distance
+  // carries the filter on those frames, and is not used while SLAM's translation is trusted.
+  PlanPose start;
+  start.p = {8, 5};
+  const int n = 50;
+  auto walk = [&](double slam_share, bool lost, std::optional<double> step, bool trusted) {
+    PlanLocalizer pf(office(), 0);
+    pf.initialize(start);
+    for (int k = 0; k <= n; ++k) {
+      PlanPose slam;
+      slam.p = {(lost ? 0.0 : slam_share) * 0.1 * k, 0};
+      pf.update(secondsToNs(0.1 * k), slam, 0.0, lost, k > 0 ? step : std::nullopt, trusted);
+    }
+    return pf.estimate().p.x() - start.p.x();
+  };
+  EXPECT_NEAR(walk(0.2, false, 0.1, false), 5.0, 0.4);           // shrunk steps: the counter's
+  EXPECT_NEAR(walk(0.2, false, std::nullopt, false), 1.0, 0.3);  // no counter: SLAM's
+  EXPECT_NEAR(walk(0.0, true, 0.1, true), 5.0, 0.4);             // lost: the counter's
+  EXPECT_NEAR(walk(1.0, false, 0.05, true), 5.0, 0.3);           // trusted SLAM: the counter unused
+  PlanLocalizerParams bad;
+  bad.step_noise_frac = -0.1;
+  EXPECT_THROW(PlanLocalizer(office(), 0, bad), InputError);
+}
+
+TEST(PlanLocalizer, WithoutSlamTranslationTheGyroAloneTurns) {
+  // Tracked on far points only, SLAM takes part of the forward motion for a turn (here 2 deg
+  // per frame); the gyro (no turn) decides on those frames, and is fused on trusted ones.
+  PlanPose start;
+  start.p = {8, 5};
+  auto walk = [&](bool trusted) {
+    PlanLocalizer pf(office(), 0);
+    pf.initialize(start);
+    for (int k = 0; k <= 20; ++k) {
+      PlanPose slam;
+      slam.yaw = 2 * kDeg * k;
+      pf.update(secondsToNs(0.1 * k), slam, 0.0, false, 0.05, trusted);
+    }
+    return pf.estimate().yaw;
+  };
+  EXPECT_NEAR(walk(false), 0.0, 3 * kDeg);
+  EXPECT_GT(walk(true), 10 * kDeg);  // fused: SLAM's turn counts for much of it
+}

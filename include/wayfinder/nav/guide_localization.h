@@ -42,6 +42,11 @@ struct GuideLocalizationParams {
   double scan_max_range_m = 4.5;
   int scan_stride_px = 16;
   int scan_max_points = 80;
+  /// SLAM frames tracked with fewer inliers with depth than this have no trusted translation
+  /// (monocular in effect: far walls beyond the depth range, the estimated steps shrink to a
+  /// fraction of the true ones); with a step counter (MotionCues::step_m) its distance moves
+  /// the filter on those frames instead.
+  int min_slam_depth_inliers = 40;
   /// Empty when valid; otherwise what is wrong.
   std::string validate() const;
 };
@@ -69,6 +74,13 @@ std::vector<Eigen::Vector2d> wallPointsFromDepth(const cv::Mat& depth_m,
                                                  double min_height_m, double max_height_m,
                                                  double max_range_m, int stride_px, int max_points);
 
+/// What the phone's other sensors say about one frame's motion (all optional).
+struct MotionCues {
+  std::optional<double> gyro_dyaw_rad;  ///< gyro yaw change (about the vertical) since the last
+  std::optional<double> step_m;         ///< step counter's distance walked since the last, m
+  int slam_depth_inliers = -1;          ///< the SLAM frame's inliers with depth (-1: unknown)
+};
+
 /// Runs the loop. Not thread-safe; feed in time order. The plan must outlive it.
 class GuideLocalization {
  public:
@@ -82,6 +94,10 @@ class GuideLocalization {
   /// imu_dyaw_rad: the gyro's yaw change (about the vertical) since the last call, if any.
   PlanPose update(TimeNs t_ns, const PlanPose& slam_body, bool tracked = true,
                   std::optional<double> imu_dyaw_rad = {});
+  /// The same with the other sensors: the gyro's turn (as above), and a step counter's
+  /// distance, which moves the filter where SLAM has no trusted translation (lost, or tracked
+  /// on fewer than min_slam_depth_inliers inliers with depth).
+  PlanPose update(TimeNs t_ns, const PlanPose& slam_body, bool tracked, const MotionCues& cues);
   /// SLAM restarted in a new frame (a new map after a loss): the next update() is the first
   /// pose of the new frame; dead reckoning continues from the current pose().
   void resetOdometry();

@@ -51,6 +51,10 @@ struct PlanLocalizerParams {
   double scan_cell_m = 0.05;           ///< cell of the distance field, m
   /// Prediction noise is multiplied by this on frames the odometry only predicted (SLAM lost).
   double lost_noise_scale = 3.0;
+  /// A step counter's distance (update's step_m), used when SLAM's translation is not trusted:
+  /// sigma per metre walked (its step length is calibrated to a few per cent), plus
+  /// trans_noise_min_m per update.
+  double step_noise_frac = 0.1;
   uint32_t seed = 1;  ///< random seed (deterministic runs)
   /// Empty when valid; otherwise what is wrong.
   std::string validate() const;
@@ -82,8 +86,14 @@ class PlanLocalizer {
   /// predicted_only: the pose is SLAM's motion-model guess (it lost tracking), so the increment
   /// gets lost_noise_scale times the noise, and the IMU yaw increment (when given) replaces
   /// its turn.
+  /// step_m: a step counter's distance walked since the last call, if any; it replaces SLAM's
+  /// translation (straight ahead in the body frame, step_noise_frac) on frames SLAM only
+  /// predicted and on frames whose translation SLAM could not fix (slam_translation false:
+  /// tracked on too few points with depth, its scale slips; then the IMU yaw, when given,
+  /// also replaces its turn).
   void update(TimeNs t_ns, const PlanPose& T_slam_body, std::optional<double> imu_dyaw_rad = {},
-              bool predicted_only = false);
+              bool predicted_only = false, std::optional<double> step_m = {},
+              bool slam_translation = true);
   /// The odometry restarts in a new frame (SLAM re-initialized after a loss): the next
   /// update() gives no increment. Door sightings of the preliminary stage are dropped.
   void resetOdometry();

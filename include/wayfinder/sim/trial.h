@@ -69,8 +69,18 @@ struct TrialParams {
   /// on frames it lost): the true turn plus a constant bias (gyro_bias_sigma, rad/s, drawn per
   /// trial) and white noise (gyro_noise_density, rad/s/sqrt(Hz)), the sim/imu.h defaults.
   bool gyro = true;
+  /// With gyro: the same gyroscope also goes to SLAM as the rotation prior of its motion
+  /// model (slam::FrameInput::gyro_R_prev_cur; the bias left in, as a phone would give it).
+  bool slam_gyro = true;
   double gyro_bias_sigma = 5e-3;
   double gyro_noise_density = 1.7e-3;
+  /// A step counter (the phone's accelerometer): the distance walked since the last frame,
+  /// its step length off by a factor drawn per trial (1 + step_scale_sigma N(0,1)), plus
+  /// white noise (step_noise, m per sqrt(m)). It moves the plan filter where SLAM has no
+  /// trusted translation (nav::MotionCues; lost frames, frames with few points with depth).
+  bool steps = true;
+  double step_scale_sigma = 0.05;
+  double step_noise = 0.03;
   /// Obstacle perception and cues (a chest depth camera; sim/trial_obstacles.h); off by
   /// default. Collisions are scored either way.
   TrialObstacleParams obstacles;
@@ -120,6 +130,7 @@ struct TrialResult {
   int slam_restarts = 0;         ///< new SLAM systems started after losses (slam_restart_after)
   int slam_reinits = 0;          ///< new map segments SLAM started itself after losses
   int slam_relocalizations = 0;  ///< losses SLAM ended by finding its map again
+  int slam_resumptions = 0;      ///< losses SLAM ended from its (gyro) prediction, no jump
   long scan_points = 0;          ///< wall points from depth given to the plan filter
   double loc_sq_sum = 0;         ///< sum of squared position errors of the engine's pose, m^2
   int loc_n = 0;                 ///< frames in loc_sq_sum
