@@ -132,8 +132,17 @@ FrameResult Tracker::track(const FrameInput& in) {
     if (has_last_) {
       auto lk = map_.lock();
       if (const auto pose = map_.keyFramePose(last_.ref_kf)) {
-        last_.T_cam_world = last_.T_cam_world * last_kf_pose_.inverse() * *pose;
+        // old world -> new world near the reference keyframe (BA, or a loop that moved it).
+        const SE3 moved = last_kf_pose_.inverse() * *pose;
+        last_.T_cam_world = last_.T_cam_world * moved;
         last_kf_pose_ = *pose;
+        // The recent poses (and a prediction across a loss) move with it: a loop that moved
+        // the map by metres just before a loss must not leave the restart at the old place.
+        if (params_.tracker.history_follows_map) {
+          for (TrackedPose& h : history_) h.T_cam_world = h.T_cam_world * moved;
+          if (has_prediction_) predict_base_ = predict_base_ * moved;
+          if (has_good_) good_.T_cam_world = good_.T_cam_world * moved;
+        }
       }
     }
     auto t0 = Clock::now();

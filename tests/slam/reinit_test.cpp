@@ -57,7 +57,9 @@ struct SlamRun {
   std::vector<std::string> log;
 };
 
-SlamRun runSlam(const SlamParams& p) {
+// `move`, when given, moves the whole map (keyframes and points: new world = move * old
+// world) after frame kGapBegin - 1, as a loop closure just before the loss would.
+SlamRun runSlam(const SlamParams& p, const SE3* move = nullptr) {
   SlamRun out;
   SlamSystem slam(p, PinholeCamera{}, [&](const std::string& s) { out.log.push_back(s); });
   const auto& r = sequence();
@@ -67,6 +69,16 @@ SlamRun runSlam(const SlamParams& p) {
     in.rgb = r.rgb[i];
     in.depth_m = r.depth[i];
     out.results.push_back(slam.process(in));
+    if (move && i == kGapBegin - 1) {
+      Map& map = const_cast<Map&>(slam.map());  // sequential: no other thread touches it
+      auto lk = map.lock();
+      for (KeyFrameId id : map.keyFrameIds())
+        map.keyFrame(id)->T_cam_world = map.keyFrame(id)->T_cam_world * move->inverse();
+      for (const auto& [pid, mp] : map.points()) {
+        (void)mp;
+        map.point(pid)->p_world = *move * map.point(pid)->p_world;
+      }
+    }
   }
   slam.finish();
   out.trajectory = slam.trajectory();
@@ -134,4 +146,28 @@ TEST(Reinit, WithoutItTrackingStaysLost) {
   EXPECT_EQ(out.stats.reinitializations, 0);
   EXPECT_EQ(out.stats.segments_in_map, 1);
   for (int i = kGapBegin; i < kFrames; ++i) EXPECT_FALSE(out.results[i].tracked) << i;
+}
+
+// A loop closure moved the map by 1 m and 10 deg just before the loss: the segment restarted
+// after it must start at the prediction in the moved map (the recent poses follow the
+// reference keyframe), not where the unmoved poses before the loss would put it.
+TEST(Reinit, TheRestartFollowsAMapMovedJustBeforeTheLoss) {
+  const SE3 move(SO3::exp(Eigen::Vector3d(0, 0.17, 0)), Eigen::Vector3d(1.0, 0, 0.3));
+  auto restartError = [&](bool follow) {
+    SlamParams p;
+    p.tracker.history_follows_map = follow;
+    const SlamRun out = runSlam(p, &move);
+    int reinit_at = -1;
+    for (int i = 0; i < kFrames; ++i)
+      if (out.results[i].reinit) reinit_at = i;
+    EXPECT_GT(reinit_at, kGapEnd) << follow;
+    if (reinit_at < 0) return 1e9;
+    // The restart relative to the last frame before the loss, against the truth.
+    const SE3 est = out.trajectory[kGapBegin - 1].T_world_body.inverse() *
+                    out.trajectory[reinit_at].T_world_body;
+    const SE3 truth = pose(kGapBegin - 1).inverse() * pose(reinit_at);
+    return (est.translation() - truth.translation()).norm();
+  };
+  EXPECT_LT(restartError(true), 0.16);  // as without a move (NewSegmentAfterLoss...)
+  EXPECT_GT(restartError(false), 0.5);  // the unmoved prediction: ~1 m off
 }

@@ -75,6 +75,11 @@ struct TrackerParams {
   /// >= 50 inliers). false: only relocalization by appearance or a new segment.
   bool resume_from_prediction = true;
   double resume_window_px = 30.0;
+  /// The recent tracked poses and the prediction across a loss follow the reference
+  /// keyframe when BA or a loop closure moves it (false: they stay in the old frame, as before
+  /// Round 8, so a segment restarted after a loss right after a loop starts where the loop
+  /// had moved the map away from).
+  bool history_follows_map = true;
   PoseOptimizerParams pose;
   /// Empty when valid; otherwise what is wrong.
   std::string validate() const;
