@@ -63,6 +63,21 @@ int growRegion(const cv::Mat& depth, const std::vector<cv::Point>& seeds, float 
   return n;
 }
 
+/// Clears the pixels of region `label` inside `win` that were not on `prev` (the previous
+/// frame's regions) when moved back by `flow`: a carried region follows its object, it does
+/// not spread over the surface around it.
+void keepWhereItWas(const cv::Mat& prev, cv::Point flow, cv::Rect win, int label, cv::Mat* labels) {
+  win &= cv::Rect(0, 0, labels->cols, labels->rows);
+  const cv::Rect inside(0, 0, prev.cols, prev.rows);
+  for (int y = win.y; y < win.y + win.height; ++y)
+    for (int x = win.x; x < win.x + win.width; ++x) {
+      int& l = labels->at<int>(y, x);
+      if (l != label) continue;
+      const cv::Point from(x - flow.x, y - flow.y);
+      if (!inside.contains(from) || !prev.at<uint8_t>(from)) l = 0;
+    }
+}
+
 /// Pixels (CV_8U, 255) whose current surface lies in front of everything the previous frame
 /// saw around where they project: a static scene never shows a point in front of the surface
 /// that was visible along its ray a frame earlier, so these are the leading edges (and, for
@@ -165,6 +180,7 @@ std::string MotionConsistencyParams::validate() const {
   if (spread_cells < 0 || spread_cells > 64 || spread_cap < 1)
     return "spread_cells must be in [0, 64] and spread_cap >= 1";
   if (!(carry_radius_m > 0) || veto_radius_px < 0) return "carry_radius_m > 0, veto_radius_px >= 0";
+  if (carry_slack_px < -1) return "carry_slack_px must be >= -1 (-1: off)";
   return {};
 }
 
@@ -514,6 +530,11 @@ MotionResult MotionConsistency::update(const cv::Mat& grey_full, const cv::Mat& 
       // happens to agree with the camera's for a frame, stays rejected).
       const size_t fresh = seeds.size();
       std::vector<int> carried(seeds.size(), 0), age(seeds.size(), 0);
+      cv::Mat prev_near;  // the previous regions, widened by carry_slack_px
+      if (p_.carry_frames > 0 && !prev_moving_.empty() && p_.carry_slack_px >= 0) {
+        const int k = 2 * p_.carry_slack_px + 1;
+        cv::dilate(prev_moving_, prev_near, cv::getStructuringElement(cv::MORPH_RECT, {k, k}));
+      }
       if (p_.carry_frames > 0 && !prev_moving_.empty()) {
         for (size_t i = 0; i < b.size(); ++i) {
           const cv::Point q0(static_cast<int>(std::lround(a[i].x)),
@@ -536,8 +557,9 @@ MotionResult MotionConsistency::update(const cv::Mat& grey_full, const cv::Mat& 
           // Only around the track: a carried region must not spread frame after frame.
           const int half = std::max(2, static_cast<int>(p_.carry_radius_m * cam_.fx * s / d));
           const int label = static_cast<int>(seeds.size());
-          growRegion(depth, {q}, d, static_cast<float>(p_.grow_tolerance_m),
-                     cv::Rect(q.x - half, q.y - half, 2 * half + 1, 2 * half + 1), label, &labels);
+          const cv::Rect win(q.x - half, q.y - half, 2 * half + 1, 2 * half + 1);
+          growRegion(depth, {q}, d, static_cast<float>(p_.grow_tolerance_m), win, label, &labels);
+          if (p_.carry_slack_px >= 0) keepWhereItWas(prev_near, q - q0, win, label, &labels);
           seeds.push_back(0);
           strong.push_back(0);
           dense.push_back(0);
@@ -655,6 +677,7 @@ void setDynamicParam(DynamicFilterParams* p, const std::string& kv) {
       {"dense_min_px", &m.dense_min_px},
       {"dense_min_tracks", &m.dense_min_tracks},
       {"carry_frames", &m.carry_frames},
+      {"carry_slack_px", &m.carry_slack_px},
       {"dense_gap_frames", &m.dense_gap_frames},
       {"spread_cells", &m.spread_cells},
       {"spread_cap", &m.spread_cap},

@@ -29,12 +29,14 @@ cv::Mat texture(unsigned seed) {
   return big;
 }
 
-/// Background depth: a slanted wall 3..6 m left to right.
-cv::Mat backgroundDepth() {
+/// Background depth: a slanted wall 3..6 m left to right, or (flat) a wall facing the camera
+/// at the patch's depth.
+cv::Mat backgroundDepth(bool flat = false) {
   cv::Mat d(480, 640, CV_32F);
   for (int y = 0; y < d.rows; ++y)
     for (int x = 0; x < d.cols; ++x)
-      d.at<float>(y, x) = 3.0f + 3.0f * x / 639.0f + 0.5f * y / 479.f;
+      d.at<float>(y, x) =
+          flat ? static_cast<float>(kPatchDepth) : 3.0f + 3.0f * x / 639.0f + 0.5f * y / 479.f;
   return d;
 }
 
@@ -43,10 +45,10 @@ struct Pair {
 };
 
 /// Frame 1 seen after the camera moves kTx to the right; the patch also moves down.
-Pair makePair(bool patch_moves) {
+Pair makePair(bool patch_moves, bool flat_wall = false) {
   const PinholeCamera c = camera();
   const cv::Mat bg = texture(1), obj = texture(2);
-  const cv::Mat bgd = backgroundDepth();
+  const cv::Mat bgd = backgroundDepth(flat_wall);
   Pair p;
   p.grey0 = bg.clone();
   p.depth0 = bgd.clone();
@@ -248,6 +250,32 @@ TEST(MotionConsistency, PersonWhoStopsStaysMovingForCarryFrames) {
   }
   const MotionResult last = mc.update(p.grey1, p.depth1);
   EXPECT_LT(covered(last), 0.05) << "released after carry_frames without evidence";
+}
+
+TEST(MotionConsistency, ACarriedRegionDoesNotSpreadOverAWallAtItsDepth) {
+  // The patch moves once in front of a wall at its own depth, then nothing moves (frame 1
+  // repeated). The carried region follows the patch; it must not regrow carry_radius_m around
+  // its tracks frame after frame over the wall (it covered a whole close wall that way).
+  const Pair p = makePair(true, /*flat_wall=*/true);
+  auto areas = [&](int slack) {
+    MotionConsistencyParams prm;
+    prm.carry_slack_px = slack;
+    MotionConsistency mc(prm, camera());
+    mc.update(p.grey0, p.depth0);
+    std::vector<int> a;
+    for (int k = 0; k <= 5; ++k) {
+      const MotionResult r = mc.update(p.grey1, p.depth1);
+      EXPECT_TRUE(r.valid);
+      a.push_back(cv::countNonZero(r.moving_mask));
+    }
+    return a;
+  };
+  const std::vector<int> bounded = areas(MotionConsistencyParams{}.carry_slack_px);
+  ASSERT_GT(bounded[0], kPatch.area() / 2) << "the moving patch is found";
+  for (size_t k = 1; k < bounded.size(); ++k)
+    EXPECT_LE(bounded[k], bounded[0] * 1.1) << "carried " << k << " frames";
+  const std::vector<int> unbounded = areas(-1);
+  EXPECT_GT(unbounded.back(), bounded[0] * 1.5) << "without the bound it spreads";
 }
 
 TEST(MotionConsistency, AppearedSurfaceMarksMovingObjectNotStaticOne) {

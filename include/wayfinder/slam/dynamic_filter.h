@@ -71,6 +71,13 @@ struct MotionConsistencyParams {
   /// fresh evidence (people who stop; frames where a walker's motion looks consistent).
   int carry_frames = 10;
   double carry_radius_m = 0.5;  ///< a carried track keeps the region this far around it, m
+  /// ... but only where the previous frame's region was, moved by that track's flow, give or
+  /// take this many work pixels (-1: anywhere within carry_radius_m, as before). Without the
+  /// bound a carried region regrew 0.5 m around each of its tracks every frame and spread over
+  /// any surface at its depth: a plain wall close to the camera was covered from 12 to 94 % of
+  /// the frame in 10 frames with no moving track, and SLAM lost every match (the demo's
+  /// office survey, frames 87-97).
+  int carry_slack_px = 0;
   /// A track that passed every check and did not start on a moving region clears the mask
   /// within this radius (full-resolution px; 0: off). Off: 12 px (with carry_radius_m 0.15)
   /// made walking_halfsphere and the TUM clip worse.
