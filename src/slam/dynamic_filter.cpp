@@ -530,12 +530,13 @@ MotionResult MotionConsistency::update(const cv::Mat& grey_full, const cv::Mat& 
       // happens to agree with the camera's for a frame, stays rejected).
       const size_t fresh = seeds.size();
       std::vector<int> carried(seeds.size(), 0), age(seeds.size(), 0);
-      cv::Mat prev_near;  // the previous regions, widened by carry_slack_px
-      if (p_.carry_frames > 0 && !prev_moving_.empty() && p_.carry_slack_px >= 0) {
-        const int k = 2 * p_.carry_slack_px + 1;
-        cv::dilate(prev_moving_, prev_near, cv::getStructuringElement(cv::MORPH_RECT, {k, k}));
-      }
       if (p_.carry_frames > 0 && !prev_moving_.empty()) {
+        cv::Mat prev_near = prev_moving_;  // the previous regions, widened by carry_slack_px
+        if (p_.carry_slack_px > 0) {
+          const int k = 2 * p_.carry_slack_px + 1;
+          prev_near = cv::Mat();  // a new buffer: prev_moving_ is read again below
+          cv::dilate(prev_moving_, prev_near, cv::getStructuringElement(cv::MORPH_RECT, {k, k}));
+        }
         for (size_t i = 0; i < b.size(); ++i) {
           const cv::Point q0(static_cast<int>(std::lround(a[i].x)),
                              static_cast<int>(std::lround(a[i].y)));

@@ -44,6 +44,20 @@ struct Pair {
   cv::Mat grey0, grey1, depth0, depth1;
 };
 
+/// Frame 1's background after the camera moves kTx to the right: x1 = x0 - fx * tx / z
+/// (backward map via the depth at the target).
+void warpBackground(const cv::Mat& bg, const cv::Mat& bgd, Pair* p) {
+  const PinholeCamera c = camera();
+  cv::Mat mx(480, 640, CV_32F), my(480, 640, CV_32F);
+  for (int y = 0; y < 480; ++y)
+    for (int x = 0; x < 640; ++x) {
+      mx.at<float>(y, x) = static_cast<float>(x + c.fx * kTx / bgd.at<float>(y, x));
+      my.at<float>(y, x) = static_cast<float>(y);
+    }
+  cv::remap(bg, p->grey1, mx, my, cv::INTER_LINEAR, cv::BORDER_REFLECT);
+  cv::remap(bgd, p->depth1, mx, my, cv::INTER_NEAREST, cv::BORDER_REFLECT);
+}
+
 /// Frame 1 seen after the camera moves kTx to the right; the patch also moves down.
 Pair makePair(bool patch_moves, bool flat_wall = false) {
   const PinholeCamera c = camera();
@@ -54,15 +68,7 @@ Pair makePair(bool patch_moves, bool flat_wall = false) {
   p.depth0 = bgd.clone();
   obj(kPatch).copyTo(p.grey0(kPatch));
   p.depth0(kPatch).setTo(kPatchDepth);
-  // Background in frame 1: x1 = x0 - fx * tx / z (backward map via depth at the target).
-  cv::Mat mx(480, 640, CV_32F), my(480, 640, CV_32F);
-  for (int y = 0; y < 480; ++y)
-    for (int x = 0; x < 640; ++x) {
-      mx.at<float>(y, x) = static_cast<float>(x + c.fx * kTx / bgd.at<float>(y, x));
-      my.at<float>(y, x) = static_cast<float>(y);
-    }
-  cv::remap(bg, p.grey1, mx, my, cv::INTER_LINEAR, cv::BORDER_REFLECT);
-  cv::remap(bgd, p.depth1, mx, my, cv::INTER_NEAREST, cv::BORDER_REFLECT);
+  warpBackground(bg, bgd, &p);
   const int dx = -static_cast<int>(std::lround(c.fx * kTx / kPatchDepth));
   const cv::Rect r1 = kPatch + cv::Point(dx, patch_moves ? kPatchDy : 0);
   obj(kPatch).copyTo(p.grey1(r1));
@@ -339,14 +345,7 @@ TEST(MotionConsistency, TexturedPersonHoldingMostCornersIsNotTakenForTheScene) {
   p.depth0(far).setTo(0);
   obj(box).copyTo(p.grey0(box));
   p.depth0(box).setTo(kDepth);
-  cv::Mat mx(480, 640, CV_32F), my(480, 640, CV_32F);
-  for (int y = 0; y < 480; ++y)
-    for (int x = 0; x < 640; ++x) {
-      mx.at<float>(y, x) = static_cast<float>(x + c.fx * kTx / bgd.at<float>(y, x));
-      my.at<float>(y, x) = static_cast<float>(y);
-    }
-  cv::remap(bg, p.grey1, mx, my, cv::INTER_LINEAR, cv::BORDER_REFLECT);
-  cv::remap(bgd, p.depth1, mx, my, cv::INTER_NEAREST, cv::BORDER_REFLECT);
+  warpBackground(bg, bgd, &p);
   p.depth1(far).setTo(0);
   const cv::Rect box1 = box + cv::Point(-static_cast<int>(std::lround(c.fx * kTx / kDepth)), 0);
   cv::Mat turned;
