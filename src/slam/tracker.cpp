@@ -476,8 +476,7 @@ int Tracker::optimizeAndDiscard(Frame* f) {
   return res.num_inliers;
 }
 
-bool Tracker::trackLocalMap(Frame* f, int* matches, bool strict) {
-  const bool after_reloc = strict;
+bool Tracker::trackLocalMap(Frame* f, int* matches, bool after_reloc) {
   {
     auto lk = map_.lock();
     // Local keyframes: those sharing points with the frame, then their best neighbours.

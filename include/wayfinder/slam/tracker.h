@@ -77,8 +77,8 @@ class Tracker {
   bool trackReferenceKeyFrame(Frame* f);
   /// While lost: f from the predicted pose against the last tracked frame (resume_...).
   bool resumeFromPrediction(Frame* f);
-  /// strict: after a relocalization or resumption (wider windows, >= 50 inliers).
-  bool trackLocalMap(Frame* f, int* matches, bool strict);
+  /// after_reloc: after a relocalization or resumption (wider windows, >= 50 inliers).
+  bool trackLocalMap(Frame* f, int* matches, bool after_reloc);
   int optimizeAndDiscard(Frame* f);
   bool needKeyFrame(const Frame& f) const;
   int depthFeatures(const Frame& f) const;
