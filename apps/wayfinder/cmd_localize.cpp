@@ -7,6 +7,7 @@
 #include <wayfinder/io/trajectory.h>
 #include <wayfinder/io/tum_dataset.h>
 #include <wayfinder/map/map_file_localizer.h>
+#include <wayfinder/slam/dynamic_filter.h>
 #include <wayfinder/vision/orb_extractor.h>
 #include <CLI/CLI.hpp>
 #include <cstdio>
@@ -21,11 +22,12 @@
 namespace {
 
 struct LocalizeOptions {
-  std::string map, dataset, out, status;
+  std::string map, dataset, out, status, dynamic = "off";
   double tolerance_m = 0.2;
   int64_t max_frames = -1;
   bool quiet = false;
   bool depth = true;
+  bool gate = true;
 };
 
 // T_gt_map: the rigid transform that best aligns the map's keyframe positions with their
@@ -75,6 +77,13 @@ void addCommand_localize(CLI::App& app) {
   cmd->add_option("--max-frames", o->max_frames, "Stop after this many frames");
   cmd->add_flag("--depth,!--no-depth", o->depth,
                 "Refine each pose with the recording's depth (the default; --no-depth: PnP only)");
+  cmd->add_flag("--gate,!--no-gate", o->gate,
+                "Refuse a fix far from the last one (a look-alike place; the default); "
+                "--no-gate: every frame from a cold start");
+  cmd->add_option("--dynamic", o->dynamic,
+                  "Leave out features on moving people (the crowd filter, docs/crowds.md): off | "
+                  "detect | geometry | both | truth (the simulator's person masks, for diagnosis)")
+      ->capture_default_str();
   cmd->add_flag("--quiet", o->quiet, "No progress");
   cmd->callback([o] {
     wayfinder::map::MapData m = wayfinder::map::loadMap(o->map);
@@ -84,6 +93,14 @@ void addCommand_localize(CLI::App& app) {
     wayfinder::map::MapLocalizer loc(std::move(m));
     const auto ds = wayfinder::io::TumDataset::open(o->dataset);
     const wayfinder::vision::OrbExtractor orb;
+    std::shared_ptr<wayfinder::slam::FeatureFilter> filter;
+    if (o->dynamic == "truth") {
+      filter = std::make_shared<wayfinder::slam::TruthMaskFilter>(ds);
+    } else {
+      wayfinder::slam::DynamicFilterParams dyn;
+      dyn.mode = wayfinder::slam::parseDynamicMode(o->dynamic);
+      filter = wayfinder::slam::makeDynamicFilter(dyn, ds.camera());
+    }
     std::ofstream status;
     if (!o->status.empty()) {
       status.open(o->status);
@@ -92,16 +109,24 @@ void addCommand_localize(CLI::App& app) {
     size_t n = ds.frames().size();
     if (o->max_frames >= 0) n = std::min(n, static_cast<size_t>(o->max_frames));
     wayfinder::io::Trajectory traj;
-    int localized = 0, with_gt = 0, within = 0, within_local = 0;
+    int localized = 0, with_gt = 0, within = 0, within_local = 0, gated = 0;
     double first_fix_s = -1;
     wayfinder::ProgressReporter bar("localize", static_cast<int64_t>(n),
                                     o->quiet ? nullptr : stderr);
     for (size_t i = 0; i < n; ++i) {
       const auto& fr = ds.frames()[i];
-      const auto f =
-          orb.extract(ds.loadRgb(i), o->depth ? ds.loadDepth(i) : cv::Mat(), ds.camera());
-      const auto r = loc.localize(f, ds.camera());
+      wayfinder::slam::FrameInput in;
+      in.t_ns = fr.t_ns;
+      in.rgb = ds.loadRgb(i);
+      if (o->depth || filter) in.depth_m = ds.loadDepth(i);
+      // As SLAM tracking does: extraction off the filter's mask, then the flags.
+      const cv::Mat dynamic = filter ? filter->dynamicMask(in) : cv::Mat();
+      auto f = orb.extract(in.rgb, o->depth ? in.depth_m : cv::Mat(), ds.camera(),
+                           dynamic.empty() ? cv::Mat() : cv::Mat(dynamic == 0));
+      if (filter) filter->flagDynamic(in, &f);
+      const auto r = o->gate ? loc.localize(f, ds.camera(), fr.t_ns) : loc.localize(f, ds.camera());
       double err = -1, err_local = -1;
+      gated += !r.localized && r.gated > 0;
       if (r.localized) {
         ++localized;
         traj.push_back({fr.t_ns, r.T_world_cam});
@@ -127,7 +152,8 @@ void addCommand_localize(CLI::App& app) {
                             {"status", r.localized ? "localized" : "searching"},
                             {"keyframe", r.keyframe},
                             {"matches", r.matches},
-                            {"inliers", r.inliers}};
+                            {"inliers", r.inliers},
+                            {"gated", r.gated}};
         if (err >= 0) j["error_m"] = err;
         if (err_local >= 0) j["error_from_keyframe_m"] = err_local;
         status << j.dump() << "\n";
@@ -138,6 +164,8 @@ void addCommand_localize(CLI::App& app) {
     wayfinder::io::writeTumTrajectory(o->out, traj);
     std::printf("localized %d of %zu frames (%.1f%%); first fix %.2f s after the start\n",
                 localized, n, n ? 100.0 * localized / n : 0.0, first_fix_s);
+    if (o->gate)
+      std::printf("searching because every fix was too far from the last one: %d frames\n", gated);
     if (with_gt > 0) {
       std::printf("within %.2f m of ground truth: %d of %d frames with ground truth (%.1f%%)\n",
                   o->tolerance_m, within, with_gt, 100.0 * within / with_gt);

@@ -28,6 +28,7 @@ struct MapOptions {
   std::string loop = "on", dynamic = "off", traj_out, reinit = "on", loops_json;
   int64_t max_frames = -1;
   int loop_global_ba = wayfinder::slam::LoopCloserParams{}.global_ba_iterations;
+  int final_ba = wayfinder::slam::LocalMapperParams{}.final_ba_iterations;
   bool release_anchors = wayfinder::slam::LoopCloserParams{}.release_merged_anchors;
   double ambiguity_m = wayfinder::slam::LoopCloserParams{}.ambiguity_m;
   double merge_confirm_m = wayfinder::slam::LoopCloserParams{}.merge_confirm_m;
@@ -213,6 +214,9 @@ void addCommand_map(CLI::App& app) {
   cmd->add_option("--loop-global-ba", o->loop_global_ba,
                   "Global BA iterations after each closed loop (0: local BA around the loop)")
       ->capture_default_str();
+  cmd->add_option("--final-ba", o->final_ba,
+                  "Global BA iterations over every keyframe and point when the run ends (0: none)")
+      ->capture_default_str();
   cmd->add_flag("--loop-release-anchors", o->release_anchors,
                 "A loop merging two map segments lets BA move the newer segment's first keyframe");
   cmd->add_option("--loop-ambiguity", o->ambiguity_m,
@@ -285,6 +289,7 @@ void addCommand_map(CLI::App& app) {
     p.slam.threaded = o->threaded;
     p.slam.loop.global_ba_iterations = o->loop_global_ba;
     p.slam.loop.release_merged_anchors = o->release_anchors;
+    p.slam.mapper.final_ba_iterations = o->final_ba;
     p.slam.loop.ambiguity_m = o->ambiguity_m;
     p.slam.loop.merge_confirm_m = o->merge_confirm_m;
     p.slam.loop.confirm_keyframes = o->confirm_kf;

@@ -23,6 +23,11 @@ std::string MapLocalizerParams::validate() const {
   if (!(reprojection_px > 0)) os << "reprojection_px must be > 0; ";
   if (ransac_iterations < 10) os << "ransac_iterations must be >= 10; ";
   if (!(orb.scale_factor > 1)) os << "orb.scale_factor must be > 1; ";
+  if (!(prior_s >= 0)) os << "prior_s must be >= 0; ";
+  if (!(gate_m >= 0) || !(max_speed_mps >= 0) || !(gate_deg >= 0) || !(max_turn_dps >= 0))
+    os << "gate_m, max_speed_mps, gate_deg and max_turn_dps must be >= 0; ";
+  if (nearby_candidates < 0 || !(nearby_m >= 0) || !(nearby_deg >= 0))
+    os << "nearby_candidates, nearby_m and nearby_deg must be >= 0; ";
   return os.str();
 }
 
@@ -159,21 +164,85 @@ SE3 MapLocalizer::refineWithDepth(const SE3& T_cam_world, const std::vector<cv::
 
 LocalizationResult MapLocalizer::localize(const std::vector<cv::KeyPoint>& keypoints,
                                           const cv::Mat& descriptors, const PinholeCamera& camera) {
-  return localize(keypoints, descriptors, camera, nullptr);
+  return localize(keypoints, descriptors, camera, nullptr, std::nullopt);
+}
+
+std::optional<vision::Features> MapLocalizer::staticOnly(const vision::Features& features) {
+  if (std::find(features.dynamic.begin(), features.dynamic.end(), 1) == features.dynamic.end())
+    return std::nullopt;
+  vision::Features f;
+  for (size_t i = 0; i < features.size(); ++i) {
+    if (i < features.dynamic.size() && features.dynamic[i]) continue;
+    f.keypoints.push_back(features.keypoints[i]);
+    f.undist.push_back(features.undist[i]);
+    f.depth.push_back(features.depth[i]);
+    f.u_right.push_back(features.u_right[i]);
+    f.descriptors.push_back(features.descriptors.row(static_cast<int>(i)));
+    f.dynamic.push_back(0);
+  }
+  return f;
+}
+
+// Features a filter flagged as on moving objects are neither matched nor used for the pose.
+LocalizationResult MapLocalizer::localize(const vision::Features& features,
+                                          const PinholeCamera& camera) {
+  const auto f = staticOnly(features);
+  const vision::Features& use = f ? *f : features;
+  return localize(use.keypoints, use.descriptors, camera, &use, std::nullopt);
 }
 
 LocalizationResult MapLocalizer::localize(const vision::Features& features,
-                                          const PinholeCamera& camera) {
-  return localize(features.keypoints, features.descriptors, camera, &features);
+                                          const PinholeCamera& camera, TimeNs t_ns) {
+  const auto f = staticOnly(features);
+  const vision::Features& use = f ? *f : features;
+  return localize(use.keypoints, use.descriptors, camera, &use, t_ns);
+}
+
+std::vector<int64_t> MapLocalizer::nearby(const SE3& T_world_cam, int n) const {
+  std::vector<std::pair<double, int64_t>> near;
+  const double max_rad = params_.nearby_deg * 3.14159265358979323846 / 180.0;
+  for (const auto& kf : map_.keyframes) {
+    const double d = (kf.T_world_cam.translation() - T_world_cam.translation()).norm();
+    if (d > params_.nearby_m) continue;
+    const double angle =
+        Eigen::AngleAxisd(kf.T_world_cam.so3().matrix().transpose() * T_world_cam.so3().matrix())
+            .angle();
+    if (angle <= max_rad) near.emplace_back(d, kf.id);
+  }
+  std::sort(near.begin(), near.end());
+  std::vector<int64_t> out;
+  for (size_t i = 0; i < near.size() && static_cast<int>(i) < n; ++i) out.push_back(near[i].second);
+  return out;
 }
 
 LocalizationResult MapLocalizer::localize(const std::vector<cv::KeyPoint>& keypoints,
                                           const cv::Mat& descriptors, const PinholeCamera& camera,
-                                          const vision::Features* features) {
+                                          const vision::Features* features,
+                                          std::optional<TimeNs> t_ns) {
   WF_ASSERT(descriptors.rows == static_cast<int>(keypoints.size()),
             "one descriptor row per keypoint");
+  // A recent fix is a prior: a new one far from it is a look-alike place, not a jump.
+  const double dt =
+      t_ns && has_prior_ ? static_cast<double>(*t_ns - prior_t_ns_) / kNsPerSecond : -1.0;
+  const bool gated = params_.prior_s > 0 && dt >= 0 && dt <= params_.prior_s;
+  auto inGate = [&](const SE3& T_world_cam) {
+    const double d = (T_world_cam.translation() - prior_T_world_cam_.translation()).norm();
+    const double deg = Eigen::AngleAxisd(prior_T_world_cam_.so3().matrix().transpose() *
+                                         T_world_cam.so3().matrix())
+                           .angle() *
+                       180.0 / 3.14159265358979323846;
+    return d <= params_.gate_m + params_.max_speed_mps * dt &&
+           deg <= params_.gate_deg + params_.max_turn_dps * dt;
+  };
   std::vector<std::pair<int64_t, double>> tries;
+  auto tried = [&](int64_t id) {
+    return std::any_of(tries.begin(), tries.end(), [&](const auto& t) { return t.first == id; });
+  };
   if (last_keyframe_ >= 0) tries.emplace_back(last_keyframe_, 0.0);
+  if (gated)
+    for (int64_t id : nearby(prior_T_world_cam_, params_.nearby_candidates))
+      if (!tried(id)) tries.emplace_back(id, 0.0);
+  const size_t before_bow = tries.size();
   if (descriptors.rows > 0) {
     const place::PlaceRecognizer rec(
         index_,
@@ -184,20 +253,31 @@ LocalizationResult MapLocalizer::localize(const std::vector<cv::KeyPoint>& keypo
         },
         params_.recognizer);
     for (const auto& c : rec.relocalizationCandidates(vocabulary_.transform(descriptors))) {
-      if (static_cast<int>(tries.size()) >= params_.max_candidates + (last_keyframe_ >= 0)) break;
-      if (static_cast<int64_t>(c.keyframe) != last_keyframe_)
+      if (tries.size() >= before_bow + static_cast<size_t>(params_.max_candidates)) break;
+      if (!tried(static_cast<int64_t>(c.keyframe)))
         tries.emplace_back(static_cast<int64_t>(c.keyframe), c.score);
     }
   }
   LocalizationResult best;
+  int refused = 0;
   for (const auto& [kf, score] : tries) {
     LocalizationResult r = tryKeyframe(kf, keypoints, descriptors, camera, features);
     r.score = score;
+    if (r.localized && gated && !inGate(r.T_world_cam)) {
+      ++refused;
+      r.localized = false;
+    }
     if (r.localized && (!best.localized || r.inliers > best.inliers)) best = r;
     if (best.localized && best.inliers >= 3 * params_.min_inliers) break;  // clearly good
     if (!best.localized && r.matches > best.matches) best = r;
   }
-  last_keyframe_ = best.localized ? best.keyframe : -1;
+  best.gated = refused;
+  last_keyframe_ = best.localized ? best.keyframe : (gated ? last_keyframe_ : -1);
+  if (best.localized && t_ns) {
+    has_prior_ = true;
+    prior_T_world_cam_ = best.T_world_cam;
+    prior_t_ns_ = *t_ns;
+  }
   return best;
 }
 

@@ -165,3 +165,126 @@ TEST(MapLocalizer, DepthRefinesThePose) {
   EXPECT_LT(err_depth, 0.02);
   EXPECT_LT(err_depth, 0.8 * err_pnp) << "PnP " << err_pnp << " m, with depth " << err_depth;
 }
+
+// A walker filling the view moves with the camera, so its features agree on a wrong pose. Two
+// thirds of the frame's features here are seen from 0.8 m further on (the walker's "scene"),
+// one third from the true pose: PnP follows the majority, unless a filter flagged it dynamic.
+TEST(MapLocalizer, FeaturesFlaggedDynamicAreLeftOut) {
+  const Scene s = makeScene();
+  const wayfinder::PinholeCamera cam;
+  const wm::MapData m = makeMap(s, cam);
+  const SE3 truth = poseAt(1.2, 0.05), dragged = poseAt(2.0, 0.05);
+  wayfinder::vision::Features f;
+  for (size_t i = 0; i < s.points.size(); ++i) {
+    const bool walker = i % 3 != 0;
+    const auto p = cam.project((walker ? dragged : truth).inverse() * s.points[i]);
+    if (!p || !cam.inImage(*p, 5)) continue;
+    f.keypoints.emplace_back(static_cast<float>(p->x()), static_cast<float>(p->y()), 31.f);
+    f.undist.emplace_back(p->x(), p->y());
+    f.depth.push_back(0.f);
+    f.u_right.push_back(-1.f);
+    f.descriptors.push_back(s.descriptors.row(static_cast<int>(i)));
+    f.dynamic.push_back(walker ? 1 : 0);
+  }
+  wayfinder::vision::Features unflagged = f;
+  std::fill(unflagged.dynamic.begin(), unflagged.dynamic.end(), 0);
+  wm::MapLocalizer a(m), b(m);
+  const auto r_all = a.localize(unflagged, cam);
+  const auto r_static = b.localize(f, cam);
+  ASSERT_TRUE(r_all.localized && r_static.localized);
+  EXPECT_GT((r_all.T_world_cam.translation() - truth.translation()).norm(), 0.5);
+  EXPECT_LT((r_static.T_world_cam.translation() - truth.translation()).norm(), 0.02);
+  EXPECT_LT(r_static.inliers, r_all.inliers);
+}
+
+namespace {
+
+// Two places 10 m apart along x, each with its own points and descriptors, four keyframes each.
+wm::MapData makeTwoPlaceMap(const Scene& a, const Scene& b, const wayfinder::PinholeCamera& cam) {
+  wm::MapData m;
+  m.cameras.push_back(cam);
+  std::mt19937 noise(1);
+  std::vector<cv::Mat> training;
+  for (int k = 0; k < 8; ++k) {
+    const Scene& s = k < 4 ? a : b;
+    const int64_t offset = k < 4 ? 0 : 1000;
+    wm::MapKeyframe kf;
+    kf.id = k;
+    kf.T_world_cam = poseAt(1.0 * (k % 4) + (k < 4 ? 0.0 : 10.0), 0.0);
+    std::vector<int64_t> ids;
+    observe(s, kf.T_world_cam, cam, &kf.keypoints, &kf.descriptors, &ids, &noise);
+    for (auto& id : ids) id += offset;
+    kf.point_ids = ids;
+    training.push_back(kf.descriptors);
+    m.keyframes.push_back(std::move(kf));
+  }
+  for (int place = 0; place < 2; ++place) {
+    const Scene& s = place == 0 ? a : b;
+    for (size_t i = 0; i < s.points.size(); ++i) {
+      wm::MapPointData p;
+      p.id = static_cast<int64_t>(i) + 1000 * place;
+      p.p_world = s.points[i];
+      for (const auto& kf : m.keyframes)
+        for (size_t j = 0; j < kf.point_ids.size(); ++j)
+          if (kf.point_ids[j] == p.id) p.observations[kf.id] = static_cast<int>(j);
+      if (!p.observations.empty()) m.points.push_back(p);
+    }
+  }
+  for (int k = 0; k + 1 < 8; ++k)
+    if (k != 3) m.covisibility.push_back({k, k + 1, 100});
+  wayfinder::place::VocabularyParams vp;
+  vp.branching = 8;
+  vp.depth = 3;
+  const auto voc = wayfinder::place::Vocabulary::train(training, vp);
+  m.vocabulary = voc.serialize();
+  for (const auto& kf : m.keyframes) m.places.push_back({kf.id, voc.transform(kf.descriptors)});
+  return m;
+}
+
+wayfinder::vision::Features featuresOf(const Scene& s, const SE3& T_world_cam,
+                                       const wayfinder::PinholeCamera& cam) {
+  wayfinder::vision::Features f;
+  std::vector<int64_t> ids;
+  std::mt19937 noise(5);
+  observe(s, T_world_cam, cam, &f.keypoints, &f.descriptors, &ids, &noise);
+  for (const auto& kp : f.keypoints) {
+    f.undist.emplace_back(kp.pt.x, kp.pt.y);
+    f.depth.push_back(0.f);
+    f.u_right.push_back(-1.f);
+    f.dynamic.push_back(0);
+  }
+  return f;
+}
+
+}  // namespace
+
+// A frame 33 ms after a fix cannot be 10 m away: the fix there is refused (a look-alike place
+// in a real building); the same view once the prior has expired, or without a time, is taken.
+TEST(MapLocalizer, AFixFarFromTheLastOneIsRefusedUntilThePriorExpires) {
+  Scene a = makeScene();
+  Scene b = makeScene();
+  cv::randu(b.descriptors, 0, 256);
+  for (auto& p : b.points) p.x() += 10.0;
+  const wayfinder::PinholeCamera cam;
+  const wm::MapData m = makeTwoPlaceMap(a, b, cam);
+  ASSERT_EQ(m.validate(), "");
+  const int64_t ms = 1'000'000;
+  wm::MapLocalizer loc(m);
+  const auto r0 = loc.localize(featuresOf(a, poseAt(1.2, 0.05), cam), cam, 0);
+  ASSERT_TRUE(r0.localized);
+  EXPECT_LT((r0.T_world_cam.translation() - Eigen::Vector3d(1.2, 0, 0)).norm(), 0.05);
+  const auto far = featuresOf(b, poseAt(11.2, 0.05), cam);
+  const auto r1 = loc.localize(far, cam, 33 * ms);
+  EXPECT_FALSE(r1.localized);
+  EXPECT_GE(r1.gated, 1);
+  const auto r2 = loc.localize(featuresOf(a, poseAt(1.25, 0.05), cam), cam, 66 * ms);
+  ASSERT_TRUE(r2.localized);
+  EXPECT_EQ(r2.gated, 0);
+  EXPECT_LT((r2.T_world_cam.translation() - Eigen::Vector3d(1.25, 0, 0)).norm(), 0.05);
+  const auto r3 = loc.localize(far, cam, 2000 * ms);  // the prior (1 s) has expired
+  ASSERT_TRUE(r3.localized);
+  EXPECT_LT((r3.T_world_cam.translation() - Eigen::Vector3d(11.2, 0, 0)).norm(), 0.05);
+  wm::MapLocalizer untimed(m);
+  ASSERT_TRUE(untimed.localize(featuresOf(a, poseAt(1.2, 0.05), cam), cam).localized);
+  EXPECT_TRUE(untimed.localize(far, cam).localized);
+}
