@@ -23,14 +23,14 @@ namespace {
 
 struct TrialArgs {
   std::string building = "office", from, to, localize = "slam", trace, map, obstacles = "off";
-  std::string ocr = "plate";
+  std::string ocr = "plate", slam_dynamic = "both";
   std::string wall_scan = "on", lost_pose = "hold", gyro = "on", slam_gyro = "on", steps = "on",
               lanes = "off", return_veers = "on";
   int people = 5, n = 20, sign_every = 2, slam_restart_after = 3;
   uint64_t seed = 1;
   double fps = 10, max_time = 0, min_m = 8, max_m = 30, veer = 6, speed = 1.0, lane_lead = 0.8,
          lane_length = 2.5, obstacle_memory = 0, route_clearance = 0, cane_sweep = 0,
-         beyond_goal = 0.5;
+         beyond_goal = 0.5, gyro_sigma = 0, step_check = -1;
   bool json = false, ignore = false, no_events = false;
 };
 
@@ -44,6 +44,9 @@ ws::TrialParams params(const TrialArgs& a) {
   p.localize = a.localize;
   p.ocr = a.ocr;
   p.slam_restart_after = a.slam_restart_after;
+  p.slam_dynamic = a.slam_dynamic;
+  p.gyro_sigma_deg = a.gyro_sigma;
+  p.localization.slam_step_tolerance_m = a.step_check;
   p.walker.veer_deg = a.veer;
   p.walker.speed_mps = a.speed;
   p.walker.follow = !a.ignore;
@@ -253,6 +256,19 @@ void common(CLI::App* c, TrialArgs* a) {
                 "on: a step counter's distance (step length off by a per-trial factor, noise) "
                 "moves the plan filter where SLAM has no trusted translation (lost frames, "
                 "few points with depth); off: SLAM's translation always")
+      ->capture_default_str();
+  c->add_option("--slam-dynamic", a->slam_dynamic,
+                "the trial's SLAM rejects features on moving people: off | detect | geometry | "
+                "both (docs/crowds.md)")
+      ->capture_default_str();
+  c->add_option("--gyro-sigma", a->gyro_sigma,
+                "sigma the plan filter gives a gyro yaw increment, deg (0: from the gyro model, "
+                "its white noise and bias over one frame)")
+      ->capture_default_str();
+  c->add_option("--step-check", a->step_check,
+                "a tracked SLAM step differing from the step counter's by more than this, m, "
+                "plus half the counter's distance, is not trusted (the counter moves the plan "
+                "filter; negative: no check)")
       ->capture_default_str();
   c->add_option("--ocr", a->ocr,
                 "door signs: plate (every plate reading a landmark) or oblique (corridor views, "

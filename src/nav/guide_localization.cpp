@@ -23,6 +23,7 @@ std::string GuideLocalizationParams::validate() const {
   if (!(min_fix_sigma_m > 0)) return "min_fix_sigma_m must be > 0";
   if (min_slam_depth_inliers < 0) return "min_slam_depth_inliers must be >= 0";
   if (!(max_door_range_m > 0)) return "max_door_range_m must be > 0";
+  if (!(slam_step_tolerance_frac >= 0)) return "slam_step_tolerance_frac must be >= 0";
   if (!(camera_height_m > 0 && std::abs(camera_pitch_rad) < 1.2))
     return "need camera_height_m > 0 and |camera_pitch_rad| < 1.2";
   if (!(scan_max_height_m > scan_min_height_m && scan_max_range_m > 0 && scan_stride_px >= 1 &&
@@ -114,12 +115,20 @@ PlanPose GuideLocalization::update(TimeNs t_ns, const PlanPose& slam_body, bool 
     t0_ = t_ns;
   }
   if (!first_slam_) first_slam_ = slam_body;
-  if (last_slam_) dist_ += (slam_body.p - last_slam_->p).norm();
+  const double slam_step = last_slam_ ? (slam_body.p - last_slam_->p).norm() : 0.0;
+  // SLAM's step against the step counter's: far apart, SLAM's translation is not trusted.
+  const bool step_disagrees =
+      p_.slam_step_tolerance_m >= 0 && cues.step_m && last_slam_ && tracked &&
+      std::abs(slam_step - *cues.step_m) >
+          p_.slam_step_tolerance_m + p_.slam_step_tolerance_frac * *cues.step_m;
+  step_disagreements_ += step_disagrees;
+  dist_ += slam_step;
   last_slam_ = slam_body;
   // A frame SLAM did not track carries its motion-model guess (or the last pose): the
   // increment gets the filter's larger noise for predictions.
   const bool slam_translation =
-      cues.slam_depth_inliers < 0 || cues.slam_depth_inliers >= p_.min_slam_depth_inliers;
+      (cues.slam_depth_inliers < 0 || cues.slam_depth_inliers >= p_.min_slam_depth_inliers) &&
+      !step_disagrees;
   filter_.update(t_ns, slam_body, cues.gyro_dyaw_rad, /*predicted_only=*/!tracked, cues.step_m,
                  slam_translation);
   if (p_.initialize_at_start && !filter_.localized()) {

@@ -18,6 +18,7 @@
 #include <wayfinder/sim/sensor.h>
 #include <wayfinder/sim/sequence.h>
 #include <wayfinder/sim/sign_truth.h>
+#include <wayfinder/slam/dynamic_filter.h>
 #include <wayfinder/slam/slam_system.h>
 #include <wayfinder/vision/door_sign.h>
 
@@ -45,6 +46,9 @@ std::string TrialParams::validate() const {
   if (sign_every < 1) return "sign_every must be >= 1";
   if (max_time_s < 0) return "max_time_s must be >= 0";
   if (localize != "slam" && localize != "gt") return "localize must be slam or gt";
+  if (slam_dynamic != "off" && slam_dynamic != "detect" && slam_dynamic != "geometry" &&
+      slam_dynamic != "both")
+    return "slam_dynamic must be off, detect, geometry or both";
   if (ocr != "plate" && ocr != "oblique") return "ocr must be plate or oblique";
   if (slam_restart_after < 0) return "slam_restart_after must be >= 0";
   if (start_yaw_sd_deg < 0) return "start_yaw_sd_deg must be >= 0";
@@ -147,13 +151,29 @@ TrialResult runTrial(const map::FloorPlan& plan, const TrialParams& params,
   gp.scan = params.wall_scan;
   gp.camera_height_m = params.eye_height_m;
   gp.camera_pitch_rad = params.pitch_rad;
+  // The filter's trust in a gyro increment: the gyro model's error over one frame (white
+  // noise and bias), unless given.
+  if (params.gyro_sigma_deg > 0)
+    gp.filter.imu_yaw_sigma_deg = params.gyro_sigma_deg;
+  else
+    gp.filter.imu_yaw_sigma_deg =
+        std::hypot(params.gyro_noise_density * std::sqrt(1.0 / params.fps),
+                   params.gyro_bias_sigma / params.fps) /
+        kDeg;
   nav::GuideLocalization loc(plan, start, gp);
   const bool render = use_slam || params.read_signs_gt;
   // WF_TRIAL_DEBUG: SLAM's state changes too.
   const slam::LogSink slam_log = [&](const std::string& line) {
     if (debug) std::fprintf(stderr, "%s\n", line.c_str());
   };
-  if (use_slam) slam = std::make_unique<slam::SlamSystem>(slp, cam, slam_log);
+  // Each SLAM system gets its own crowd filter (it keeps the previous frame's flow).
+  auto makeSlam = [&] {
+    slam::DynamicFilterParams dyn;
+    dyn.mode = slam::parseDynamicMode(params.slam_dynamic);
+    return std::make_unique<slam::SlamSystem>(slp, cam, slam_log,
+                                              slam::makeDynamicFilter(dyn, cam));
+  };
+  if (use_slam) slam = makeSlam();
   // The plan's numbers: a reading of any other number is no landmark, and a number
   // becomes one when read confidently or in two of five reading frames (DoorSignVoter).
   std::set<std::string> known_numbers;
@@ -250,7 +270,7 @@ TrialResult runTrial(const map::FloorPlan& plan, const TrialParams& params,
         // Lost in unmapped space: start a new map from this frame and carry the plan pose
         // over (the SLAM frame changes, so the odometry restarts).
         slam->finish();
-        slam = std::make_unique<slam::SlamSystem>(slp, cam, slam_log);
+        slam = makeSlam();
         r = slam->process(in);
         loc.resetOdometry();
         last_slam.reset();
@@ -410,6 +430,7 @@ TrialResult runTrial(const map::FloorPlan& plan, const TrialParams& params,
     res.obstacle_cpu_s = cues->cpuSeconds();
   }
   res.localized_after_s = loc.localizedAfterS();
+  res.step_disagreements = loc.stepDisagreements();
   for (const auto& sg : signs) {
     if (sg.min_dist > params.sign_pass_m) continue;
     ++res.signs_passed;
@@ -456,6 +477,7 @@ nlohmann::json toJson(const TrialResult& r) {
                    {"slam_reinits", r.slam_reinits},
                    {"slam_relocalizations", r.slam_relocalizations},
                    {"slam_resumptions", r.slam_resumptions},
+                   {"step_disagreements", r.step_disagreements},
                    {"scan_points", r.scan_points},
                    {"loc_rmse_m", r3(r.locRmse())},
                    {"loc_max_m", r3(r.loc_max_m)},

@@ -178,6 +178,41 @@ TEST(GuideLocalization, FewSlamInliersWithDepthHandTheTranslationToTheStepCounte
   EXPECT_THROW(GuideLocalization(office(), PlanPose{}, bad), InputError);
 }
 
+TEST(GuideLocalization, AStepCounterContradictingSlamTakesOverTheTranslation) {
+  // The user stands for 2 s, then walks 5 m east at 1 m/s; SLAM, following people walking
+  // past, reports 0.14 m per frame while they stand (with plenty of points with depth) and
+  // the true steps afterwards. With the check the standing frames move by the counter's zero;
+  // without it, the estimate runs 2.8 m ahead.
+  const auto w = corridorWalk();
+  auto walk = [&](double tolerance_m) {
+    GuideLocalizationParams gp;
+    gp.initialize_at_start = true;
+    gp.slam_step_tolerance_m = tolerance_m;
+    GuideLocalization loc(office(), w.truth[0], gp);
+    PlanPose out, s;
+    for (size_t i = 0; i < 70; ++i) {
+      const bool standing = i <= 20;
+      const size_t k = standing ? 0 : i - 20;  // truth index: walking from frame 21 on
+      if (i > 0) s.p += standing ? Eigen::Vector2d(0.14, 0.0) : w.truth[k].p - w.truth[k - 1].p;
+      MotionCues cues;
+      cues.gyro_dyaw_rad = 0.0;
+      cues.step_m = standing ? 0.0 : 0.1;
+      cues.slam_depth_inliers = 120;
+      out = loc.update(w.t[i], s, true, cues);
+    }
+    return std::pair((out.p - w.truth[49].p).norm(), loc.stepDisagreements());
+  };
+  const auto [checked, disagreements] = walk(0.05);
+  EXPECT_LT(checked, 0.3);
+  EXPECT_EQ(disagreements, 20);  // the standing frames after the first, none walking
+  const auto [unchecked, none] = walk(-1.0);
+  EXPECT_GT(unchecked, 2.0);
+  EXPECT_EQ(none, 0);
+  GuideLocalizationParams bad;
+  bad.slam_step_tolerance_frac = -0.1;
+  EXPECT_THROW(GuideLocalization(office(), PlanPose{}, bad), InputError);
+}
+
 TEST(SignInBody, MedianValidDepthAtTheBoxCentre) {
   PinholeCamera cam;
   cam.distortion = {};

@@ -174,6 +174,12 @@ TEST(Trial, BadInputIsAClearError) {
   p.to = "305";
   p.fps = 0;
   EXPECT_THROW(ws::runTrial(plan, p), wayfinder::InputError);
+  p.fps = 10;
+  p.slam_dynamic = "sometimes";
+  EXPECT_NE(p.validate().find("slam_dynamic"), std::string::npos);
+  EXPECT_THROW(ws::runTrial(plan, p), wayfinder::InputError);
+  p.slam_dynamic = "both";
+  EXPECT_EQ(p.validate(), "");
 }
 
 TEST(Trial, RandomEndsAreDeterministicAndInRange) {

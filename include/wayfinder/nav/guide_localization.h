@@ -47,6 +47,12 @@ struct GuideLocalizationParams {
   /// fraction of the true ones); with a step counter (MotionCues::step_m) its distance moves
   /// the filter on those frames instead.
   int min_slam_depth_inliers = 40;
+  /// With a step counter: a tracked SLAM step that differs from the counter's distance by more
+  /// than slam_step_tolerance_m + slam_step_tolerance_frac x that distance has no trusted
+  /// translation either (SLAM following people past a user who stands or walks slowly, a scale
+  /// slip); the counter moves the filter and the gyro turns it. Negative: no such check.
+  double slam_step_tolerance_m = -1.0;
+  double slam_step_tolerance_frac = 0.5;
   /// Empty when valid; otherwise what is wrong.
   std::string validate() const;
 };
@@ -118,6 +124,8 @@ class GuideLocalization {
   /// Time from the first update to the first localized one, s (nullopt before).
   std::optional<double> localizedAfterS() const { return localized_after_s_; }
   int doorsUsed() const { return doors_used_; }
+  /// Tracked frames whose SLAM step the step counter contradicted (slam_step_tolerance_m).
+  int stepDisagreements() const { return step_disagreements_; }
   const PlanLocalizer& filter() const { return filter_; }
 
  private:
@@ -135,6 +143,7 @@ class GuideLocalization {
   double sigma_ = 0;
   std::optional<double> localized_after_s_;
   int doors_used_ = 0;
+  int step_disagreements_ = 0;
 };
 
 }  // namespace wayfinder::nav

@@ -74,6 +74,13 @@ struct TrialParams {
   bool slam_gyro = true;
   double gyro_bias_sigma = 5e-3;
   double gyro_noise_density = 1.7e-3;
+  /// Sigma the plan filter gives each gyro yaw increment, deg; <= 0: from the gyro model above
+  /// (white noise over one frame and the bias over one frame, in quadrature), the honest one.
+  /// The filter's own default (PlanLocalizerParams::imu_yaw_sigma_deg) when > 0.
+  double gyro_sigma_deg = 0.0;
+  /// The trial's SLAM rejects features on moving people (slam::DynamicFilterParams mode: "off",
+  /// "detect", "geometry", "both"; docs/crowds.md).
+  std::string slam_dynamic = "both";
   /// A step counter (the phone's accelerometer): the distance walked since the last frame,
   /// its step length off by a factor drawn per trial (1 + step_scale_sigma N(0,1)), plus
   /// white noise (step_noise, m per sqrt(m)). It moves the plan filter where SLAM has no
@@ -131,6 +138,7 @@ struct TrialResult {
   int slam_reinits = 0;          ///< new map segments SLAM started itself after losses
   int slam_relocalizations = 0;  ///< losses SLAM ended by finding its map again
   int slam_resumptions = 0;      ///< losses SLAM ended from its (gyro) prediction, no jump
+  int step_disagreements = 0;    ///< tracked SLAM steps the step counter contradicted
   long scan_points = 0;          ///< wall points from depth given to the plan filter
   double loc_sq_sum = 0;         ///< sum of squared position errors of the engine's pose, m^2
   int loc_n = 0;                 ///< frames in loc_sq_sum
