@@ -40,6 +40,7 @@ void run(const OcrArgs& a) {
   const std::array<double, 6> rb = {1.0, 1.5, 2.0, 2.5, 3.0, 4.01};
   const std::array<double, 6> ab = {30, 45, 60, 70, 80, 90.01};
   int views[6][6] = {}, right[6][6] = {};
+  int seen = 0, seen_read = 0, near = 0, near_read = 0;
   int passed = 0, read = 0, reads = 0, wrong = 0, v_all = 0, v_right = 0, v_wrong = 0, frames = 0;
   double ocr_cpu = 0;
   wayfinder::ProgressReporter progress("ocr trials", a.n);
@@ -80,6 +81,10 @@ void run(const OcrArgs& a) {
     std::fflush(stdout);
     passed += r.signs_passed;
     read += r.signs_read;
+    seen += r.signs_in_view;
+    seen_read += r.signs_read_in_view;
+    near += r.signs_in_view_near;
+    near_read += r.signs_read_in_view_near;
     reads += r.ocr_reads;
     wrong += r.ocr_wrong;
     v_all += tv;
@@ -118,6 +123,13 @@ void run(const OcrArgs& a) {
       a.localize.c_str(), a.ocr.c_str(), a.sign_every, read, passed,
       passed ? 100.0 * read / passed : 0.0, v_right, v_all, v_all ? 100.0 * v_right / v_all : 0.0,
       v_wrong, reads, wrong, frames ? 1000.0 * ocr_cpu / frames : 0.0, frames);
+  // What a forward camera could read at all: the passed signs some reading frame saw.
+  std::printf(
+      "of the %d signs passed within 2 m: %d were in view of a reading frame within 4 m, %d "
+      "of them read (%.0f %%); %d within 2.5 m, %d of them read (%.0f %%); %d never in view "
+      "within 4 m\n",
+      passed, seen, seen_read, seen ? 100.0 * seen_read / seen : 0.0, near, near_read,
+      near ? 100.0 * near_read / near : 0.0, passed - seen);
 }
 
 }  // namespace

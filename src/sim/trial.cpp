@@ -52,7 +52,8 @@ std::string TrialParams::validate() const {
   if (ocr != "plate" && ocr != "oblique") return "ocr must be plate or oblique";
   if (slam_restart_after < 0) return "slam_restart_after must be >= 0";
   if (start_yaw_sd_deg < 0) return "start_yaw_sd_deg must be >= 0";
-  if (!(near_collision_m > 0) || !(sign_pass_m > 0)) return "distances must be > 0";
+  if (!(near_collision_m > 0) || !(sign_pass_m > 0) || !(sign_view_m > 0))
+    return "distances must be > 0";
   if (!(eye_height_m > 0.3 && eye_height_m < 2.5)) return "eye_height_m must be in (0.3, 2.5)";
   if (!(gyro_bias_sigma >= 0 && gyro_noise_density >= 0)) return "gyro noise must be >= 0";
   if (!(step_scale_sigma >= 0 && step_scale_sigma < 0.5 && step_noise >= 0))
@@ -200,6 +201,7 @@ TrialResult runTrial(const map::FloorPlan& plan, const TrialParams& params,
     std::string text;
     Eigen::Vector2d p, facing;
     double min_dist = 1e9;
+    double min_view_m = 1e9;  // closest range it was in view at on a reading frame
     bool read = false;
   };
   std::vector<SignTruth> signs;
@@ -332,6 +334,10 @@ TrialResult runTrial(const map::FloorPlan& plan, const TrialParams& params,
         res.ocr_wrong += !correct;
       }
       // Ground truth per frame: the number signs in view and what was read on their plates.
+      bool frame_dumped = false;
+      for (const auto& v : in_view)
+        for (auto& sg : signs)
+          if (sg.text == v.text) sg.min_view_m = std::min(sg.min_view_m, v.range_m);
       for (const auto& v : in_view) {
         if (!numeric(v.text) || v.range_m > 4.0) continue;
         TrialSignView tv{k, v.text, "", v.range_m, v.angle_deg, v.width_px, v.height_px};
@@ -343,11 +349,18 @@ TrialResult runTrial(const map::FloorPlan& plan, const TrialParams& params,
         if (dump_signs) {  // WF_SIGN_DUMP=dir: the view's crop, for looking at misses
           const cv::Rect r =
               (v.box + cv::Size(8, 8) - cv::Point(4, 4)) & cv::Rect(0, 0, in.rgb.cols, in.rgb.rows);
-          char name[160];
-          std::snprintf(name, sizeof(name), "%s/s%llu_f%04d_%s_%s_r%.1f_a%.0f.png", dump_signs,
-                        static_cast<unsigned long long>(params.seed), k, v.text.c_str(),
-                        tv.read.empty() ? "none" : tv.read.c_str(), v.range_m, v.angle_deg);
+          char name[256];
+          std::snprintf(name, sizeof(name), "%s/s%llu_f%04d_%s_%s_r%.1f_a%.0f_b%d,%d,%d,%d.png",
+                        dump_signs, static_cast<unsigned long long>(params.seed), k, v.text.c_str(),
+                        tv.read.empty() ? "none" : tv.read.c_str(), v.range_m, v.angle_deg, v.box.x,
+                        v.box.y, v.box.width, v.box.height);
           cv::imwrite(name, in.rgb(r));
+          if (!frame_dumped) {  // and the whole frame once (to re-run the reader on it)
+            std::snprintf(name, sizeof(name), "%s/s%llu_f%04d_frame.png", dump_signs,
+                          static_cast<unsigned long long>(params.seed), k);
+            cv::imwrite(name, in.rgb);
+            frame_dumped = true;
+          }
         }
         res.sign_views.push_back(std::move(tv));
       }
@@ -435,9 +448,18 @@ TrialResult runTrial(const map::FloorPlan& plan, const TrialParams& params,
     if (sg.min_dist > params.sign_pass_m) continue;
     ++res.signs_passed;
     res.signs_read += sg.read;
-    char item[64];
-    std::snprintf(item, sizeof(item), "%s %s at %.1f m", sg.text.c_str(),
-                  sg.read ? "read" : "missed", sg.min_dist);
+    const bool near = sg.min_view_m <= params.sign_view_m, seen = sg.min_view_m <= 4.0;
+    res.signs_in_view_near += near;
+    res.signs_read_in_view_near += near && sg.read;
+    res.signs_in_view += seen;
+    res.signs_read_in_view += seen && sg.read;
+    char item[96];
+    if (seen)
+      std::snprintf(item, sizeof(item), "%s %s at %.1f m (in view from %.1f m)", sg.text.c_str(),
+                    sg.read ? "read" : "missed", sg.min_dist, sg.min_view_m);
+    else
+      std::snprintf(item, sizeof(item), "%s %s at %.1f m (never in view within 4 m)",
+                    sg.text.c_str(), sg.read ? "read" : "missed", sg.min_dist);
     res.sign_log.push_back(item);
   }
   res.cpu_s = processCpuSeconds() - cpu0;
@@ -486,6 +508,10 @@ nlohmann::json toJson(const TrialResult& r) {
                    {"ocr_wrong", r.ocr_wrong},
                    {"signs_passed", r.signs_passed},
                    {"signs_read", r.signs_read},
+                   {"signs_in_view", r.signs_in_view},
+                   {"signs_read_in_view", r.signs_read_in_view},
+                   {"signs_in_view_near", r.signs_in_view_near},
+                   {"signs_read_in_view_near", r.signs_read_in_view_near},
                    {"signs", r.sign_log},
                    {"cpu_s", r3(r.cpu_s)},
                    {"wall_s", r3(r.wall_s)}};

@@ -71,6 +71,8 @@ DoorSignParams DoorSignParams::oblique(std::set<std::string> known) {
   p.line_passes = true;
   p.text_lines = true;
   p.max_chars = 2 * p.max_digits;
+  p.char_pitch = 0.7;
+  p.bin_level = 1.0;
   p.known_numbers = std::move(known);
   return p;
 }
@@ -173,7 +175,9 @@ std::vector<std::vector<cv::Point2f>> DoorSignReader::findPlates(const cv::Mat& 
     bool dup = false;
     for (const auto& o : out) {
       const cv::Rect ro = cv::boundingRect(o);
-      if ((r & ro).area() > 0.6 * r.area()) dup = true;
+      // Inside a plate candidate of about its size (the plate around these characters); a
+      // much larger candidate (a door, a wall, the corridor's far end) does not hide it.
+      if ((r & ro).area() > 0.6 * r.area() && ro.area() < 6.0 * r.area()) dup = true;
     }
     if (!dup) out.push_back(std::move(t));
     if (static_cast<int>(out.size()) >= p_.max_candidates + p_.max_text_lines) break;
@@ -268,21 +272,44 @@ DoorSignReading DoorSignReader::ocr(const cv::Mat& gray) {
     cv::bitwise_not(norm, norm);
     cv::threshold(norm, bin, 0, 255, cv::THRESH_BINARY_INV | cv::THRESH_OTSU);
   }
-  // Below Otsu's level: blurred strokes stay apart instead of merging.
-  cv::threshold(norm, bin, 0.8 * otsu, 255, cv::THRESH_BINARY_INV);
-  cv::Mat labels, stats, centroids;
-  const int n = cv::connectedComponentsWithStats(bin, labels, stats, centroids, 8);
-  cv::Mat clean(bin.size(), CV_8U, cv::Scalar(255));
+  cv::Mat clean;
   cv::Rect text_box;
   int chars = 0;
-  for (int i = 1; i < n; ++i) {
-    const int x = stats.at<int>(i, cv::CC_STAT_LEFT), y = stats.at<int>(i, cv::CC_STAT_TOP);
-    const int w = stats.at<int>(i, cv::CC_STAT_WIDTH), h = stats.at<int>(i, cv::CC_STAT_HEIGHT);
-    const bool touches = x <= 0 || y <= 0 || x + w >= bin.cols || y + h >= bin.rows;
-    if (touches || h < 0.25 * bin.rows || h > 0.95 * bin.rows) continue;
-    clean.setTo(0, labels == i);
-    ++chars;
-    text_box = text_box.area() ? (text_box | cv::Rect(x, y, w, h)) : cv::Rect(x, y, w, h);
+  double first = 0, last = 0;  // the first and last characters' centres, px
+  int tallest = 1;             // the tallest character's height, px
+  auto segment = [&] {
+    cv::threshold(norm, bin, p_.bin_level * otsu, 255, cv::THRESH_BINARY_INV);
+    cv::Mat labels, stats, centroids;
+    const int n = cv::connectedComponentsWithStats(bin, labels, stats, centroids, 8);
+    clean = cv::Mat(bin.size(), CV_8U, cv::Scalar(255));
+    text_box = {};
+    chars = 0;
+    first = 1e9;
+    last = -1e9;
+    tallest = 1;
+    for (int i = 1; i < n; ++i) {
+      const int x = stats.at<int>(i, cv::CC_STAT_LEFT), y = stats.at<int>(i, cv::CC_STAT_TOP);
+      const int w = stats.at<int>(i, cv::CC_STAT_WIDTH), h = stats.at<int>(i, cv::CC_STAT_HEIGHT);
+      const bool touches = x <= 0 || y <= 0 || x + w >= bin.cols || y + h >= bin.rows;
+      if (touches || h < 0.25 * bin.rows || h > 0.95 * bin.rows) continue;
+      clean.setTo(0, labels == i);
+      ++chars;
+      first = std::min(first, x + 0.5 * w);
+      last = std::max(last, x + 0.5 * w);
+      tallest = std::max(tallest, h);
+      text_box = text_box.area() ? (text_box | cv::Rect(x, y, w, h)) : cv::Rect(x, y, w, h);
+    }
+  };
+  segment();
+  // Characters much closer together than a number's usual spacing: the rectification
+  // under-estimated the plate's width (a steep view, whose depth across the plate the side
+  // heights hardly show). Stretch the crop to the usual spacing, once.
+  const double pitch = chars > 1 ? (last - first) / (chars - 1) : 0;
+  if (p_.char_pitch > 0 && chars > 1 && pitch < 0.75 * p_.char_pitch * tallest) {
+    const double sx = std::min(3.0, p_.char_pitch * tallest / std::max(1.0, pitch));
+    cv::resize(norm, norm, cv::Size(static_cast<int>(std::lround(norm.cols * sx)), norm.rows), 0, 0,
+               cv::INTER_CUBIC);
+    segment();
   }
   DoorSignReading best;
   // No character-like blob, or too many for a number (a poster's text): no OCR.

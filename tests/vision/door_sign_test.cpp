@@ -68,6 +68,34 @@ TEST(DoorSign, ReadsACleanCrop) {
   EXPECT_GE(r.votes, 2);  // passes on the cleaned binary and the grey crop agree
 }
 
+// A steep plate rectified too narrow (its depth across the plate under-estimated): the
+// characters stand 2.5x closer than a number's spacing. DoorSignParams::char_pitch stretches
+// the crop back before OCR.
+TEST(DoorSign, ReadsACropRectifiedTooNarrow) {
+  const std::vector<std::string> numbers = {"104", "111", "118", "123", "127", "130"};
+  DoorSignParams on = DoorSignParams::oblique({numbers.begin(), numbers.end()});
+  DoorSignParams off = on;
+  off.char_pitch = 0;
+  DoorSignReader with(on), without(off);
+  int read_with = 0, read_without = 0;
+  for (const auto& num : numbers) {
+    cv::Mat plate(128, 256, CV_8UC1, cv::Scalar(238));
+    int base = 0;
+    const cv::Size ts = cv::getTextSize(num, cv::FONT_HERSHEY_DUPLEX, 2.6, 5, &base);
+    cv::putText(plate, num, {(256 - ts.width) / 2, (128 + ts.height) / 2}, cv::FONT_HERSHEY_DUPLEX,
+                2.6, cv::Scalar(15), 5, cv::LINE_AA);
+    cv::Mat narrow;
+    cv::resize(plate, narrow, cv::Size(256 / 10, 128 / 4), 0, 0, cv::INTER_AREA);  // 3.8 m
+    read_with += with.readCrop(narrow).text == num;
+    read_without += without.readCrop(narrow).text == num;
+  }
+  std::printf(
+      "crops rectified 2.5x too narrow (32 px high): %d of %zu read with char_pitch, %d without\n",
+      read_with, numbers.size(), read_without);
+  EXPECT_GE(read_with, 5);
+  EXPECT_GT(read_with, read_without);
+}
+
 // Per frame, and per pass: a sign passed is seen at 2, 1.5 and 1 m; it counts as read when
 // one of those frames reads it right (the guide fuses readings over frames).
 TEST(DoorSign, FindsAndReadsSignsFromOneToThreeMetres) {

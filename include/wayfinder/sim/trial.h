@@ -44,9 +44,12 @@ struct TrialParams {
   double start_yaw_sd_deg = 5.0;  ///< walker's initial facing error vs the route, deg
   double near_collision_m = 0.5;  ///< a person this close (centre to centre) counts, m
   double sign_pass_m = 2.0;       ///< number signs passed within this are scored for OCR, m
-  double eye_height_m = 1.6;      ///< camera height, m
-  double pitch_rad = -0.08;       ///< camera pitch, rad (negative: down)
-  bool sensor_noise = true;       ///< depth and colour noise models on
+  /// Passed signs that were in view of a reading frame within this range are also counted
+  /// apart (TrialResult::signs_in_view_near): what a forward camera could read, m.
+  double sign_view_m = 2.5;
+  double eye_height_m = 1.6;  ///< camera height, m
+  double pitch_rad = -0.08;   ///< camera pitch, rad (negative: down)
+  bool sensor_noise = true;   ///< depth and colour noise models on
   /// With localize "gt": still render the walker's frames and read the door signs on them
   /// (no SLAM): the OCR bench (`wayfinder sim ocr`) and the "signs read" figure at low cost.
   bool read_signs_gt = false;
@@ -148,7 +151,11 @@ struct TrialResult {
   /// Readings accepted as landmarks (DoorSignVoter); wrong: no sign with that number within
   /// 4 m of the walker nor in view.
   int ocr_reads = 0, ocr_wrong = 0;
-  int signs_passed = 0, signs_read = 0;   ///< number signs passed within sign_pass_m; read
+  int signs_passed = 0, signs_read = 0;  ///< number signs passed within sign_pass_m; read
+  /// Of those: in view (sim::signsInView, text inside the image, not hidden) on a reading
+  /// frame within 4 m, and read; within sign_view_m, and read.
+  int signs_in_view = 0, signs_read_in_view = 0;
+  int signs_in_view_near = 0, signs_read_in_view_near = 0;
   std::vector<std::string> sign_log;      ///< "305 read at 1.2 m" per passed number sign
   std::vector<TrialSignView> sign_views;  ///< number signs in view within 4 m, frames read
   int ocr_frames = 0;                     ///< frames the signs were read on
@@ -169,7 +176,8 @@ TrialResult runTrial(const map::FloorPlan& plan, const TrialParams& params,
 /// "optimal_m","final_distance_m","instructions","replans","near_collisions",
 /// "obstacle_collisions","collisions","body_collisions","step_falls","collision_log",
 /// "hazard_warnings","hazard_cues","walker_stops","walker_veers","obstacle_cpu_s","frames","lost_frames","loc_rmse_m","loc_max_m","localized_after_s",
-/// "ocr_reads","ocr_wrong","signs_passed","signs_read","cpu_s","wall_s"}.
+/// "ocr_reads","ocr_wrong","signs_passed","signs_read","signs_in_view","signs_read_in_view",
+/// "signs_in_view_near","signs_read_in_view_near","cpu_s","wall_s"}.
 nlohmann::json toJson(const TrialResult& result);
 
 /// A start and a destination (queries for TrialParams).

@@ -38,8 +38,16 @@ struct DoorSignParams {
   int min_char_px = 8;          ///< smallest character height for text lines, px
   double max_aspect = 5.0;      ///< plate width / height, upper bound
   int ocr_height_px = 96;       ///< plates are rectified to this height before OCR, px
-  int min_digits = 2;           ///< a reading needs at least this many digits
-  int max_digits = 4;           ///< ... and at most this many
+  /// A rectified crop whose characters' centres lie closer than 0.75 x this many text heights
+  /// apart is stretched to this spacing (digits have one width: 0.8 for the simulator's
+  /// Hershey duplex): steep views whose rectification under-estimated the plate's width
+  /// (0: off).
+  double char_pitch = 0;
+  /// The crop is binarized at this fraction of Otsu's level (below 1: blurred strokes stay
+  /// apart; 1: the thin strokes of small, steep plates survive).
+  double bin_level = 0.8;
+  int min_digits = 2;        ///< a reading needs at least this many digits
+  int max_digits = 4;        ///< ... and at most this many
   int min_votes = 1;         ///< OCR passes (of 4: binary and grey, word and line) that must agree
   int min_confidence = 0;    ///< Tesseract word confidence needed, 0..100
   int max_candidates = 8;    ///< OCR at most this many plates per image
