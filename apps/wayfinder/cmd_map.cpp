@@ -20,6 +20,7 @@
 #include <optional>
 #include <sstream>
 #include <string>
+#include <vector>
 
 namespace {
 
@@ -36,6 +37,8 @@ struct MapOptions {
   int merge_confirm_kf = wayfinder::slam::LoopCloserParams{}.merge_confirm_keyframes;
   double min_turn_deg = wayfinder::slam::LoopCloserParams{}.min_turn_deg;
   int bridge_kf = wayfinder::slam::LoopCloserParams{}.bridge_keyframes;
+  double reloc_gate_m = wayfinder::slam::TrackerParams{}.reloc_gate_m;
+  std::vector<std::string> dynamic_set;
   bool threaded = false;
   bool quiet = false;
   bool dump = false;
@@ -242,10 +245,17 @@ void addCommand_map(CLI::App& app) {
                   "Try the first N keyframes of a re-initialized segment against the keyframes "
                   "before its loss, and merge the two segments when they verify (0: off)")
       ->capture_default_str();
+  cmd->add_option("--reloc-gate", o->reloc_gate_m,
+                  "Refuse a relocalization more than this + 2 m/s x the time lost from the last "
+                  "tracked pose (a look-alike place), m (0: off)")
+      ->capture_default_str();
   cmd->add_option("--dynamic", o->dynamic,
                   "Reject moving people: off | detect | geometry | both | truth (the simulator's "
                   "person masks, for diagnosis)")
       ->capture_default_str();
+  cmd->add_option("--dynamic-set", o->dynamic_set,
+                  "Set a parameter of the --dynamic filter, name=value (repeatable; as `slam "
+                  "--dynamic-set`, docs/crowds.md)");
   cmd->add_option("--trajectory", o->traj_out, "Write every frame's pose (TUM format)");
   cmd->add_option("--loops-json", o->loops_json,
                   "Write every verified loop candidate (closed and refused, with the truth "
@@ -297,6 +307,7 @@ void addCommand_map(CLI::App& app) {
     p.slam.loop.min_turn_deg = o->min_turn_deg;
     p.slam.loop.bridge_keyframes = o->bridge_kf;
     p.slam.tracker.reinit = o->reinit == "on";
+    p.slam.tracker.reloc_gate_m = o->reloc_gate_m;
     p.max_frames = o->max_frames;
     p.progress = !o->quiet;
     auto makeFilter = [&]() -> std::shared_ptr<wayfinder::slam::FeatureFilter> {
@@ -304,6 +315,7 @@ void addCommand_map(CLI::App& app) {
       if (o->dynamic == "truth") return std::make_shared<wayfinder::slam::TruthMaskFilter>(ds);
       wayfinder::slam::DynamicFilterParams dyn;
       dyn.mode = wayfinder::slam::parseDynamicMode(o->dynamic);
+      for (const auto& kv : o->dynamic_set) wayfinder::slam::setDynamicParam(&dyn, kv);
       return wayfinder::slam::makeDynamicFilter(dyn, ds.camera());
     };
     std::optional<wayfinder::eval::AteResult> ate_off;

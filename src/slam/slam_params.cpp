@@ -34,6 +34,8 @@ std::string TrackerParams::validate() const {
   if (min_reinit_points < 10) os << "tracker.min_reinit_points must be >= 10; ";
   if (!(max_predict_s >= 0)) os << "tracker.max_predict_s must be >= 0; ";
   if (!(resume_window_px > 0)) os << "tracker.resume_window_px must be > 0; ";
+  if (!(reloc_gate_m >= 0) || !(reloc_gate_speed_mps >= 0) || !(reloc_gate_s >= 0))
+    os << "tracker.reloc_gate_m, reloc_gate_speed_mps and reloc_gate_s must be >= 0; ";
   if (!std::isfinite(occlusion_margin_m)) os << "tracker.occlusion_margin_m must be finite; ";
   os << pose.validate();
   return os.str();

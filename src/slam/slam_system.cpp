@@ -146,6 +146,7 @@ SlamStats SlamSystem::stats() const {
     s.mean_inliers += r.inliers;
   }
   s.frames_lost = s.frames - s.frames_tracked;
+  s.relocalizations_refused = tracker_->relocalizationsRefused();
   if (s.frames > 0) {
     s.mean_features /= s.frames;
     s.mean_matches /= s.frames;

@@ -163,6 +163,7 @@ FrameResult Tracker::track(const FrameInput& in) {
       if (!ok) {
         reloc_inliers = relocalizer_.relocalize(map_, &f);
         ok = reloc_inliers > 0;
+        if (ok && !plausibleRelocalization(f)) ok = false;
         if (ok) last_reloc_index_ = f.index;
       }
     }
@@ -238,6 +239,26 @@ FrameResult Tracker::track(const FrameInput& in) {
   r.total_ms = msSince(t_start);
   r.total_cpu_ms = (1e3 * threadCpuSeconds()) - cpu_start;
   return r;
+}
+
+bool Tracker::plausibleRelocalization(const Frame& f) {
+  const TrackerParams& tp = params_.tracker;
+  if (!(tp.reloc_gate_m > 0) || !has_good_) return true;
+  const double lost_s = nsToSeconds(f.t_ns - good_.t_ns);
+  if (lost_s > tp.reloc_gate_s) return true;
+  const double jump_m =
+      (f.T_cam_world.inverse().translation() - good_.T_cam_world.inverse().translation()).norm();
+  const double bound_m = tp.reloc_gate_m + tp.reloc_gate_speed_mps * lost_s;
+  if (jump_m <= bound_m) return true;
+  ++relocs_refused_;
+  if (log_) {
+    std::ostringstream os;
+    os << "slam: frame " << f.index << " (t " << formatSeconds(f.t_ns)
+       << "): relocalization against keyframe " << f.ref_kf << " refused: " << jump_m
+       << " m from the last tracked pose after " << lost_s << " s lost (bound " << bound_m << " m)";
+    log_(os.str());
+  }
+  return false;
 }
 
 void Tracker::enqueueKeyFrame(KeyFrameId kf) {

@@ -59,10 +59,10 @@ struct SlamRun {
 
 // `move`, when given, moves the whole map (keyframes and points: new world = move * old
 // world) after frame kGapBegin - 1, as a loop closure just before the loss would.
-SlamRun runSlam(const SlamParams& p, const SE3* move = nullptr) {
+SlamRun runSlam(const SlamParams& p, const SE3* move = nullptr, const Rendered* seq = nullptr) {
   SlamRun out;
   SlamSystem slam(p, PinholeCamera{}, [&](const std::string& s) { out.log.push_back(s); });
-  const auto& r = sequence();
+  const auto& r = seq ? *seq : sequence();
   for (int i = 0; i < kFrames; ++i) {
     FrameInput in;
     in.t_ns = static_cast<TimeNs>(1e9 + i * 1e9 / kFps);
@@ -170,4 +170,60 @@ TEST(Reinit, TheRestartFollowsAMapMovedJustBeforeTheLoss) {
   };
   EXPECT_LT(restartError(true), 0.16);  // as without a move (NewSegmentAfterLoss...)
   EXPECT_GT(restartError(false), 0.5);  // the unmoved prediction: ~1 m off
+}
+
+namespace {
+
+// The same wall, but after the covered lens (frames kGapBegin to kJumpEnd) the sequence cuts
+// back to its start, 1.2 m from the last tracked pose: the place is mapped, so relocalization
+// finds it, but no camera moves 1.2 m in 0.33 s (a look-alike place in a real building).
+constexpr int kJumpEnd = 39;
+
+const Rendered& jumpSequence() {
+  static const Rendered r = [] {
+    Rendered out;
+    test::SyntheticScene scene;
+    PinholeCamera cam;
+    for (int i = 0; i < kFrames; ++i) {
+      cv::Mat rgb, depth;
+      if (i >= kGapBegin && i < kJumpEnd) {
+        rgb = cv::Mat(cam.height, cam.width, CV_8UC3, cv::Scalar(0, 0, 0));
+        depth = cv::Mat(cam.height, cam.width, CV_32FC1, cv::Scalar(0));
+      } else {
+        scene.render(cam, pose(i < kJumpEnd ? i : i - kJumpEnd), &rgb, &depth);
+      }
+      out.rgb.push_back(rgb);
+      out.depth.push_back(depth);
+    }
+    return out;
+  }();
+  return r;
+}
+
+}  // namespace
+
+TEST(RelocGate, ARelocalizationFartherThanTheCameraCouldMoveIsRefused) {
+  SlamParams off;  // default: every relocalization is taken
+  const SlamRun taken = runSlam(off, nullptr, &jumpSequence());
+  EXPECT_EQ(taken.stats.relocalizations, 1);
+  EXPECT_EQ(taken.stats.relocalizations_refused, 0);
+  EXPECT_TRUE(taken.results[kJumpEnd].relocalized);
+
+  SlamParams gate;
+  gate.tracker.reloc_gate_m = 0.2;
+  gate.tracker.reloc_gate_speed_mps = 0.5;  // bound 0.37-0.45 m over the frames tried
+  const SlamRun refused = runSlam(gate, nullptr, &jumpSequence());
+  EXPECT_EQ(refused.stats.relocalizations, 0);
+  EXPECT_GE(refused.stats.relocalizations_refused, 1);
+  EXPECT_FALSE(refused.results[kJumpEnd].tracked);
+  EXPECT_EQ(refused.stats.reinitializations, 1);  // a new segment starts instead
+  bool logged = false;
+  for (const auto& line : refused.log) logged |= line.find("refused") != std::string::npos;
+  EXPECT_TRUE(logged);
+
+  // A loss longer than the gate's window relocalizes anywhere.
+  gate.tracker.reloc_gate_s = 0.2;
+  const SlamRun late = runSlam(gate, nullptr, &jumpSequence());
+  EXPECT_EQ(late.stats.relocalizations, 1);
+  EXPECT_EQ(late.stats.relocalizations_refused, 0);
 }

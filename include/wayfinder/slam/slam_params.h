@@ -80,6 +80,16 @@ struct TrackerParams {
   /// Round 8, so a segment restarted after a loss right after a loop starts where the loop
   /// had moved the map away from).
   bool history_follows_map = true;
+  /// Relocalization gate: while lost for at most reloc_gate_s, a relocalized pose more than
+  /// reloc_gate_m + reloc_gate_speed_mps x (time since the last tracked frame) from that
+  /// frame's position is a look-alike place (office_loop, `map --dynamic both`: lost 1.4 s at a
+  /// corner, then "relocalized" 20 m away facing the opposite corridor), not the camera: it is
+  /// refused and the frame stays lost (a new segment may start there; loop closing can merge
+  /// it later). Longer losses relocalize anywhere. reloc_gate_m = 0: off (every relocalization
+  /// is taken).
+  double reloc_gate_m = 0.0;
+  double reloc_gate_speed_mps = 2.0;
+  double reloc_gate_s = 10.0;
   PoseOptimizerParams pose;
   /// Empty when valid; otherwise what is wrong.
   std::string validate() const;

@@ -25,10 +25,11 @@ struct SlamStats {
   int keyframes_in_map = 0;
   int points_in_map = 0;
   int state_changes = 0;
-  int reinitializations = 0;  ///< new map segments started after losses in unmapped space
-  int relocalizations = 0;    ///< losses ended by finding the map again
-  int segments_in_map = 0;    ///< distinct segments left (loops between segments merge them)
-  int longest_loss = 0;       ///< most consecutive lost frames
+  int reinitializations = 0;        ///< new map segments started after losses in unmapped space
+  int relocalizations = 0;          ///< losses ended by finding the map again
+  int relocalizations_refused = 0;  ///< by the gate (TrackerParams::reloc_gate_m): too far
+  int segments_in_map = 0;          ///< distinct segments left (loops between segments merge them)
+  int longest_loss = 0;             ///< most consecutive lost frames
   double mean_features = 0, mean_matches = 0, mean_inliers = 0;
   MapperStats mapper;
   LocalBaReport final_ba;              ///< the global BA at the end (zeros when off)

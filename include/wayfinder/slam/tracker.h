@@ -64,6 +64,8 @@ class Tracker {
   TrackingState state() const { return state_; }
   /// New map segments started after losses in unmapped space.
   int reinitializations() const { return reinits_; }
+  /// Relocalizations refused by the gate (TrackerParams::reloc_gate_m) as too far away.
+  int relocalizationsRefused() const { return relocs_refused_; }
   const vision::OrbExtractor& extractor() const { return extractor_; }
   /// The frame track() handled last (its pose, matched points and features).
   const Frame& lastFrame() const { return last_; }
@@ -136,6 +138,10 @@ class Tracker {
   SE3 predict_base_;        ///< the last tracked pose that moved like the ones before it
   Vector6d predict_twist_;  ///< mean velocity over the history (left-multiplied), per s
   int reinits_ = 0;
+  int relocs_refused_ = 0;
+  /// False when reloc_gate_m is set and the relocalized pose in `f` is farther from the last
+  /// tracked frame than the camera could have moved while lost (logged and counted).
+  bool plausibleRelocalization(const Frame& f);
 };
 
 }  // namespace wayfinder::slam
