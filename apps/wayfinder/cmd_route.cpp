@@ -69,6 +69,15 @@ struct RouteCliOptions {
   std::vector<double> parallax_lateral, parallax_forward, multi_forward;
   int multi_top = -1;
   bool no_depth = false;
+  int features = -1;  // record: ORB features per place (RGB-D folders)
+  double feature_scale = -1.0;
+  int feature_pose = -1, feature_views = -1, feature_reanchor = -1, feature_min_inliers = -1;
+  int query_features = -1, query_levels = -1;
+  double feature_threshold = -1.0;
+  double far_depth = -2.0, feature_depth_share = -1.0;
+  int feature_search = -1, feature_brute = -1, feature_seeds = -1, strong_inliers = -1;
+  int seed_own = -1, hog_seed = -1;
+  double seed_radius = -1.0, row_band = -1.0, max_offset = -1.0;
   std::string methods;  // eval: comma-separated list instead of the default pair
 };
 
@@ -159,6 +168,23 @@ wp::RouteLocalizerParams methodParams(const std::string& name, const RouteCliOpt
   if (!o.photometric_forward.empty()) p.photometric.forward_m = o.photometric_forward;
   if (!o.photo_grid_lat.empty()) p.photometric.grid_lateral_m = o.photo_grid_lat;
   if (!o.photo_grid_fwd.empty()) p.photometric.grid_forward_m = o.photo_grid_fwd;
+  if (o.feature_pose >= 0) p.features.enabled = o.feature_pose != 0;
+  if (o.feature_views >= 0) p.features.views = o.feature_views;
+  if (o.feature_reanchor >= 0) p.features.reanchor = o.feature_reanchor;
+  if (o.feature_min_inliers >= 0) p.features.min_inliers = o.feature_min_inliers;
+  if (o.query_features >= 0) p.features.query_features = o.query_features;
+  if (o.query_levels >= 0) p.features.query_levels = o.query_levels;
+  if (o.feature_threshold >= 0) p.features.threshold_px = o.feature_threshold;
+  if (o.far_depth > -1.0) p.features.far_depth_m = o.far_depth;
+  if (o.feature_search >= 0) p.features.search = o.feature_search;
+  if (o.feature_brute >= 0) p.features.brute_force = o.feature_brute != 0;
+  if (o.feature_seeds >= 0) p.features.seeds = o.feature_seeds;
+  if (o.strong_inliers >= 0) p.features.strong_inliers = o.strong_inliers;
+  if (o.seed_radius >= 0) p.features.seed_radius_px = o.seed_radius;
+  if (o.row_band >= 0) p.features.row_band = o.row_band;
+  if (o.max_offset >= 0) p.features.max_offset_m = o.max_offset;
+  if (o.seed_own >= 0) p.features.seed_own_only = o.seed_own != 0;
+  if (o.hog_seed >= 0) p.features.hog_seed = o.hog_seed != 0;
   check(p.validate());
   return p;
 }
@@ -179,6 +205,9 @@ void runRecord(const RouteCliOptions& o) {
   p.view.thumb_width = o.thumb_width;
   p.view.hfov_deg = o.hfov;
   p.with_depth = !o.no_depth;
+  if (o.features >= 0) p.features = o.features;
+  if (o.feature_scale >= 0) p.feature_scale = o.feature_scale;
+  if (o.feature_depth_share >= 0) p.feature_depth_share = o.feature_depth_share;
   check(p.validate());
   const wio::ImageFolder seq = openDataset(o);
   const wp::Route r = wp::recordRoute(seq, p, isatty(fileno(stderr)));
@@ -223,6 +252,12 @@ void runFollow(const RouteCliOptions& o) {
         j["forward_m"] = f.forward_m;
       }
       if (f.photometric) j["parallax_heading_deg"] = f.parallax_heading_deg;
+      if (f.feature_pose) {
+        j["feature_inliers"] = f.feature_inliers;
+        j["rotation_heading_deg"] = f.rotation_heading_deg;
+        j["lateral_m"] = f.lateral_m;
+        j["forward_m"] = f.forward_m;
+      }
       // Ground truth, when the query has poses (rendered or TUM folders).
       if (truth[f.query_index] >= 0 && q.frames()[f.query_index].T_world_cam_gt) {
         j["true_place"] = truth[f.query_index];
@@ -280,6 +315,7 @@ void runFollow(const RouteCliOptions& o) {
           j["rotation_heading_at_true_place_deg"] = h.rotation_heading_deg;
           if (h.parallax) j["lateral_at_true_place_m"] = h.lateral_m;
           if (h.photometric) j["parallax_heading_at_true_place_deg"] = h.parallax_heading_deg;
+          if (h.feature_pose) j["feature_inliers_at_true_place"] = h.feature_inliers;
         }
       }
       std::printf("%s\n", j.dump().c_str());
@@ -383,6 +419,14 @@ void addCommand_route(CLI::App& app) {
   rec->add_option("--thumb-width", opts->thumb_width, "thumbnail width for plain SeqSLAM, px");
   rec->add_option("--hfov", opts->hfov, "horizontal field of view of a plain folder, degrees");
   rec->add_flag("--no-depth", opts->no_depth, "do not store depth grids (RGB-D folders)");
+  rec->add_option("--features", opts->features,
+                  "ORB features with depth kept per place (RGB-D folders; default 500, 0: none)")
+      ->check(CLI::NonNegativeNumber);
+  rec->add_option("--feature-scale", opts->feature_scale,
+                  "the recorded image is resized by this before its ORB features (default 0.5)");
+  rec->add_option("--feature-depth-share", opts->feature_depth_share,
+                  "share of the features reserved for keypoints with depth (default 0.5; the "
+                  "others are kept as rays)");
   rec->add_option("--first", opts->first, "first frame index");
   rec->add_option("--count", opts->count, "number of frames (0: all)");
   rec->callback([opts] { runRecord(*opts); });
@@ -483,6 +527,61 @@ void addCommand_route(CLI::App& app) {
     c->add_option("--photometric-grid-forward", opts->photo_grid_fwd,
                   "photometric refinement: ... and these forward offsets, m (list)")
         ->delimiter(',');
+    c->add_option("--feature-pose", opts->feature_pose,
+                  "1: heading from the PnP pose of matched ORB features when the route has "
+                  "them (default); 0: the HOG scans only");
+    c->add_option("--feature-views", opts->feature_views,
+                  "feature pose: also the features of N places each side (default 1)")
+        ->check(CLI::NonNegativeNumber);
+    c->add_option("--feature-reanchor", opts->feature_reanchor,
+                  "feature pose: heading re-expressed at the place nearest the fitted position "
+                  "within +- N places (default 2; 0 off)")
+        ->check(CLI::NonNegativeNumber);
+    c->add_option("--feature-min-inliers", opts->feature_min_inliers,
+                  "feature pose: fewest PnP inliers (default 12)")
+        ->check(CLI::NonNegativeNumber);
+    c->add_option("--feature-threshold", opts->feature_threshold,
+                  "feature pose: RANSAC threshold, query px (default 3)")
+        ->check(CLI::NonNegativeNumber);
+    c->add_option("--feature-search", opts->feature_search,
+                  "feature pose: places up to N from the heading place tried when its pose fails "
+                  "(default 1)")
+        ->check(CLI::NonNegativeNumber);
+    c->add_option("--feature-seeds", opts->feature_seeds,
+                  "feature pose: seeds per place from the rotation scan's minima (default 2)")
+        ->check(CLI::NonNegativeNumber);
+    c->add_option("--feature-strong-inliers", opts->strong_inliers,
+                  "feature pose: a pose with fewer inliers also tries the neighbours (default 40)")
+        ->check(CLI::NonNegativeNumber);
+    c->add_option("--feature-brute-force", opts->feature_brute,
+                  "feature pose: 1 starts from descriptor matches over the whole query (slow); "
+                  "0 from guided matches around the rotation scan's pose (default)");
+    c->add_option("--feature-seed-radius", opts->seed_radius,
+                  "feature pose: guided radius around the seed pose, query px (default 40)")
+        ->check(CLI::NonNegativeNumber);
+    c->add_option("--feature-row-band", opts->row_band,
+                  "feature pose: query rows searched, times the recorded vertical half field of "
+                  "view (default 1.3)")
+        ->check(CLI::NonNegativeNumber);
+    c->add_option("--feature-hog-seed", opts->hog_seed,
+                  "feature pose: 1 tries once more from the HOG scans' pose when every place "
+                  "fails; 0: the HOG heading then (default)");
+    c->add_option("--feature-seed-own", opts->seed_own,
+                  "feature pose: 1 searches the seed's radius with the place's own features only "
+                  "(default 0: with its neighbours')");
+    c->add_option("--feature-max-offset", opts->max_offset,
+                  "feature pose: a pose further than this from its place is rejected, m "
+                  "(default 1.2)")
+        ->check(CLI::NonNegativeNumber);
+    c->add_option("--far-depth", opts->far_depth,
+                  "feature pose: recorded features without depth used this far along their ray, "
+                  "m (default 20; 0: not used)");
+    c->add_option("--query-levels", opts->query_levels,
+                  "feature pose: ORB pyramid levels of the query (default 8)")
+        ->check(CLI::NonNegativeNumber);
+    c->add_option("--query-features", opts->query_features,
+                  "feature pose: ORB features per query frame (default 1000)")
+        ->check(CLI::NonNegativeNumber);
     c->add_flag("--start-at-first", opts->start_at_first,
                 "the walker starts at the route's first place (Markov prior)");
   };

@@ -3,6 +3,7 @@
 #include <wayfinder/core/error.h>
 #include <wayfinder/core/progress.h>
 #include <wayfinder/io/tum_dataset.h>
+#include <wayfinder/vision/orb_extractor.h>
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -29,6 +30,8 @@ std::string RouteViewParams::validate() const {
 std::string RouteRecordParams::validate() const {
   if (!(spacing_m > 0.0) || !std::isfinite(spacing_m)) return "spacing must be > 0 m";
   if (every_nth < 0) return "every_nth must be >= 0";
+  if (features < 0) return "features must be >= 0";
+  if (!(feature_scale > 0.0 && feature_scale <= 1.0)) return "feature_scale must be in (0, 1]";
   return view.validate();
 }
 
@@ -1054,6 +1057,52 @@ std::vector<float> routeInvDepthAt(const cv::Mat& depth_m, const RouteGeometry& 
   return std::vector<float>(grid.begin<float>(), grid.end<float>());
 }
 
+void addPlaceFeatures(const vision::OrbExtractor& orb, const cv::Mat& image, const cv::Mat& depth,
+                      const RouteRecordParams& params, Route* route) {
+  if (route->feature_start.empty()) route->feature_start.push_back(0);
+  WF_ASSERT(route->feature_start.size() == route->places.size(),
+            "addPlaceFeatures: one call per place, after the place is added");
+  const double scale = params.feature_scale;
+  const bool keep_far = params.far_features;
+  const RouteGeometry& g = route->geom;
+  PinholeCamera cam;
+  cam.fx = g.fx * scale;
+  cam.fy = g.fy * scale;
+  cam.cx = (g.cx + 0.5) * scale - 0.5;
+  cam.cy = (g.cy + 0.5) * scale - 0.5;
+  cv::Mat im = image, dm = depth;
+  if (scale != 1.0) {
+    const cv::Size size(std::max(1, static_cast<int>(std::lround(image.cols * scale))),
+                        std::max(1, static_cast<int>(std::lround(image.rows * scale))));
+    cv::resize(image, im, size, 0, 0, cv::INTER_AREA);
+    cv::resize(depth, dm, size, 0, 0, cv::INTER_NEAREST);
+  }
+  cam.width = im.cols;
+  cam.height = im.rows;
+  const vision::Features f = orb.extract(im, dm, cam);
+  for (size_t i = 0; i < f.size(); ++i) {
+    const cv::Point2f& px = f.keypoints[i].pt;
+    // A feature without depth is kept as its ray at kFarFeatureM (beyond the sensor's range:
+    // far walls, which fix the rotation whatever the walker's offset).
+    const bool far = !(f.depth[i] > 0.0f);
+    if (far && !keep_far) continue;
+    Eigen::Vector3d p = cam.unproject(Eigen::Vector2d(px.x, px.y), far ? 1.0 : f.depth[i]);
+    if (far) p = p.normalized() * kFarFeatureM;
+    for (int k = 0; k < 3; ++k) route->feature_xyz.push_back(static_cast<float>(p[k]));
+    const uint8_t* d = f.descriptors.ptr<uint8_t>(static_cast<int>(i));
+    route->feature_desc.insert(route->feature_desc.end(), d, d + 32);
+  }
+  route->feature_start.push_back(static_cast<uint32_t>(route->feature_xyz.size() / 3));
+}
+
+vision::OrbExtractor routeFeatureExtractor(const RouteRecordParams& params) {
+  vision::OrbExtractorParams op;
+  op.num_features = std::max(10, params.features);
+  op.min_depth_share = params.feature_depth_share;
+  op.upright = params.upright_features;
+  return vision::OrbExtractor(op);
+}
+
 Route recordRoute(const io::ImageFolder& seq, const RouteRecordParams& params, bool show_progress) {
   if (const std::string why = params.validate(); !why.empty()) throw InputError(why);
   Route route;
@@ -1067,6 +1116,8 @@ Route recordRoute(const io::ImageFolder& seq, const RouteRecordParams& params, b
   // RGB-D folders: each view's depth too (for the parallax-aware heading scan).
   std::optional<io::TumDataset> rgbd;
   if (seq.isTum() && params.with_depth) rgbd.emplace(io::TumDataset::open(seq.directory()));
+  std::optional<vision::OrbExtractor> orb;
+  if (rgbd && params.features > 0) orb.emplace(routeFeatureExtractor(params));
   std::optional<ProgressReporter> progress;
   if (show_progress) progress.emplace("route record", static_cast<int64_t>(seq.size()));
   double travelled = 0.0, since_kept = 0.0;
@@ -1129,6 +1180,7 @@ Route recordRoute(const io::ImageFolder& seq, const RouteRecordParams& params, b
       }
       const std::vector<float> z = routeInvDepthAt(depth, route.geom);
       route.inv_depth.insert(route.inv_depth.end(), z.begin(), z.end());
+      if (orb) addPlaceFeatures(*orb, im, depth, params, &route);
     }
   }
   if (progress) progress->finish();
@@ -1141,8 +1193,9 @@ Route recordRoute(const io::ImageFolder& seq, const RouteRecordParams& params, b
 namespace {
 
 constexpr char kMagic[8] = {'W', 'F', 'R', 'O', 'U', 'T', 'E', '\0'};
-// 2 added fy, cx, cy; 3 the per-place inverse-depth grids. Versions 1 and 2 are still read.
-constexpr uint32_t kVersion = 3;
+// 2 added fy, cx, cy; 3 the per-place inverse-depth grids; 4 the per-place ORB features.
+// Versions 1 to 3 are still read.
+constexpr uint32_t kVersion = 4;
 constexpr char kTrailer[4] = {'E', 'N', 'D', '\0'};
 
 class Writer {
@@ -1247,6 +1300,17 @@ void writeRoute(const std::string& path, const Route& r) {
   w.put(static_cast<int32_t>(depth ? g.depth_width : 0));
   w.put(static_cast<int32_t>(depth ? g.depth_height : 0));
   if (depth) w.bytes(r.inv_depth.data(), r.inv_depth.size() * sizeof(float));
+  // Version 4: u8 has features; then per place u32 count, then all points, all descriptors.
+  const bool feats = r.hasFeatures();
+  w.put(static_cast<uint8_t>(feats ? 1 : 0));
+  if (feats) {
+    WF_ASSERT(r.feature_xyz.size() == 3 * static_cast<size_t>(r.feature_start.back()) &&
+                  r.feature_desc.size() == 32 * static_cast<size_t>(r.feature_start.back()),
+              "route feature size mismatch");
+    for (size_t i = 0; i < r.size(); ++i) w.put(static_cast<uint32_t>(r.featureCount(i)));
+    w.bytes(r.feature_xyz.data(), r.feature_xyz.size() * sizeof(float));
+    w.bytes(r.feature_desc.data(), r.feature_desc.size());
+  }
   w.bytes(kTrailer, sizeof(kTrailer));
   w.close();
 }
@@ -1333,6 +1397,27 @@ Route readRoute(const std::string& path) {
       if (floats > rd.remaining() / sizeof(float)) rd.fail("truncated route file (depth)");
       r.inv_depth.resize(floats);
       rd.bytes(r.inv_depth.data(), r.inv_depth.size() * sizeof(float), "depth");
+    }
+  }
+  if (version >= 4) {
+    const auto feats = rd.get<uint8_t>("feature flag");
+    if (feats > 1) rd.fail("corrupt route file (feature flag)");
+    if (feats) {
+      if (n > rd.remaining() / sizeof(uint32_t)) rd.fail("truncated route file (features)");
+      r.feature_start.assign(1, 0);
+      uint64_t total = 0;
+      for (uint64_t i = 0; i < n; ++i) {
+        total += rd.get<uint32_t>("feature count");
+        if (total > rd.remaining() / 44) rd.fail("truncated route file (features)");
+        r.feature_start.push_back(static_cast<uint32_t>(total));
+      }
+      r.feature_xyz.resize(3 * total);
+      rd.bytes(r.feature_xyz.data(), r.feature_xyz.size() * sizeof(float), "feature points");
+      r.feature_desc.resize(32 * total);
+      rd.bytes(r.feature_desc.data(), r.feature_desc.size(), "feature descriptors");
+      for (float v : r.feature_xyz) {
+        if (!std::isfinite(v)) rd.fail("corrupt route file (feature point)");
+      }
     }
   }
   char trailer[4];

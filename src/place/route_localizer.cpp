@@ -51,6 +51,7 @@ std::string RouteLocalizerParams::validate() const {
     return "speed clamp must satisfy 0 <= speed_min <= speed_max <= 50";
   if (!(startup_penalty_scale >= 0.0)) return "startup_penalty_scale must be >= 0";
   if (std::string why = photometric.validate(); !why.empty()) return why;
+  if (std::string why = features.validate(); !why.empty()) return why;
   return parallax.validate();
 }
 
@@ -65,6 +66,76 @@ RouteLocalizer::RouteLocalizer(const Route& route, const RouteLocalizerParams& p
   for (int k = -half; k <= half; ++k) offsets_deg_.push_back(k * params.scan_step_deg);
   if (params.seq.use_hog)
     hog_q8_ = vision::quantizeHog(route.hog.data(), route.hog.size(), route.geom.hog.clip);
+  if (params.features.enabled && route.hasFeatures()) {
+    vision::OrbExtractorParams op;
+    op.num_features = params.features.query_features;
+    op.upright = params.features.upright;
+    op.num_levels = params.features.query_levels;
+    orb_ = std::make_shared<vision::OrbExtractor>(op);
+  }
+}
+
+namespace {
+
+// The query camera's intrinsics at an image size (the camera model may be for another).
+PinholeCamera cameraAt(const PinholeCamera& c, int width, int height) {
+  PinholeCamera s = c;
+  if (c.width > 0 && c.height > 0 && (c.width != width || c.height != height)) {
+    const double sx = static_cast<double>(width) / c.width;
+    const double sy = static_cast<double>(height) / c.height;
+    s.fx *= sx;
+    s.cx = (c.cx + 0.5) * sx - 0.5;
+    s.fy *= sy;
+    s.cy = (c.cy + 0.5) * sy - 0.5;
+  }
+  s.width = width;
+  s.height = height;
+  return s;
+}
+
+}  // namespace
+
+void RouteLocalizer::extractQueryFeatures(const cv::Mat& image) {
+  have_query_features_ = false;
+  if (!orb_ || !query_camera_) return;
+  // Only the band of rows the recorded camera's view can reach (its vertical field of view
+  // and a margin, through the query camera at the horizon) is searched.
+  PinholeCamera cam = cameraAt(*query_camera_, image.cols, image.rows);
+  const RouteGeometry& g = route_.geom;
+  const double half = std::atan(0.5 * g.image_height / g.fy) * params_.features.row_band;
+  const double dy = cam.fy * std::tan(std::min(half, 80.0 * M_PI / 180.0));
+  const int y0 = std::clamp(static_cast<int>(std::floor(cam.cy - dy)), 0, image.rows - 1);
+  const int y1 = std::clamp(static_cast<int>(std::ceil(cam.cy + dy)) + 1, y0 + 1, image.rows);
+  cam.cy -= y0;
+  cam.height = y1 - y0;
+  const cv::Mat band = image.rowRange(y0, y1);
+  query_features_ = orb_->extract(band, cv::Mat(), cam);
+  query_features_camera_ = cam;
+  have_query_features_ = true;
+}
+
+void RouteLocalizer::reanchorHeading(const HeadingFit& fit, RouteFix& fix) const {
+  const int n = static_cast<int>(route_.size());
+  const int place = fix.heading_place;
+  const RoutePlace& pp = route_.places[place];
+  if (!fit.feature_pose || params_.features.reanchor <= 0 || !pp.p_world || !pp.q_world_cam) return;
+  // The query camera in the world, through the place's recorded pose.
+  const Eigen::Matrix3d R_w_p = pp.q_world_cam->toRotationMatrix();
+  const Eigen::Vector3d c_w = *pp.p_world - R_w_p * fit.R_q_p.transpose() * fit.t_q_p;
+  const Eigen::Matrix3d R_q_w = fit.R_q_p * R_w_p.transpose();
+  int best = place;
+  double best_d = (*pp.p_world - c_w).norm();
+  for (int k = std::max(0, place - params_.features.reanchor);
+       k <= std::min(n - 1, place + params_.features.reanchor); ++k) {
+    const RoutePlace& pk = route_.places[k];
+    if (!pk.p_world || !pk.q_world_cam) continue;
+    const double d = (*pk.p_world - c_w).norm();
+    if (d < best_d) best_d = d, best = k;
+  }
+  if (best == place) return;
+  fix.heading_place = best;
+  fix.heading_deg =
+      yawOfDirection(R_q_w * (*route_.places[best].q_world_cam * Eigen::Vector3d::UnitZ()));
 }
 
 int RouteLocalizer::dim() const {
@@ -198,7 +269,86 @@ std::vector<uint8_t> RouteLocalizer::matchingOffsets() const {
 }
 
 RouteLocalizer::HeadingFit RouteLocalizer::fitHeading(std::vector<std::vector<float>>& q,
-                                                      QueryLevels* levels, int place) const {
+                                                      QueryLevels* levels, int place,
+                                                      int search) const {
+  if (!have_query_features_) {
+    HeadingFit hog = fitHeadingHog(q, levels, place, false);
+    hog.place = place;
+    return hog;
+  }
+  // The feature pose seeded by the rotation-only scan (guided matching around where that
+  // pose projects the recorded features); when that fails, at the places up to `search`
+  // away (the most inliers wins: a sequence match is often a place or two off, and a view
+  // a metre or two away may share few features); when all fail, seeded by the HOG scans'
+  // parallax-aware pose at `place`; else the HOG fit.
+  const PinholeCamera& cam = query_features_camera_;
+  const int n = static_cast<int>(route_.size());
+  FeaturePose fp;
+  int fp_place = place;
+  double fp_rotation = 0.0;
+  const auto try_place = [&](int k) {
+    if (k < 0 || k >= n) return;
+    const HeadingFit rot = fitHeadingHog(q, levels, k, true);
+    if (!rot.valid) return;
+    // Seeds: the rotation scan's heading, then its next minima further than 10 degrees away.
+    std::vector<double> seeds = {rot.heading_deg};
+    const std::vector<float> costs = scanCosts(q, placeDesc(k), static_cast<size_t>(dim()));
+    for (const auto& [c, m] : scanMinima(costs)) {
+      if (static_cast<int>(seeds.size()) >= params_.features.seeds) break;
+      bool apart = true;
+      for (double sd : seeds) apart = apart && std::abs(offsets_deg_[m] - sd) > 10.0;
+      if (apart) seeds.push_back(offsets_deg_[m]);
+    }
+    for (double sd : seeds) {
+      // A further seed only when the pose so far is weak.
+      if (fp.valid && fp.inliers >= params_.features.strong_inliers) break;
+      const FeaturePose seed = poseFromHeading(sd, 0.0, 0.0);
+      const FeaturePose f = featurePose(route_, k, query_features_, cam, params_.features,
+                                        params_.features.brute_force ? nullptr : &seed);
+      if (f.valid && (!fp.valid || f.inliers > fp.inliers)) {
+        fp = f;
+        fp_place = k;
+        fp_rotation = rot.heading_deg;
+      }
+      if (params_.features.brute_force) break;
+    }
+  };
+  try_place(place);
+  // A weak or failed pose: the neighbours too (the sequence match is often a place or two off).
+  for (int d = 1; d <= search && !(fp.valid && fp.inliers >= params_.features.strong_inliers);
+       ++d) {
+    try_place(place - d);
+    try_place(place + d);
+  }
+  HeadingFit hog;
+  bool have_hog = false;
+  if (!fp.valid) {
+    hog = fitHeadingHog(q, levels, place, false);
+    hog.place = place;
+    have_hog = true;
+    if (!hog.valid || !params_.features.hog_seed) return hog;
+    const FeaturePose seed = poseFromHeading(hog.heading_deg, hog.lateral_m, hog.forward_m);
+    fp = featurePose(route_, place, query_features_, cam, params_.features, &seed);
+    if (!fp.valid) return hog;
+  }
+  HeadingFit fit;
+  fit.place = fp_place;
+  fit.rotation_heading_deg = have_hog ? hog.rotation_heading_deg : fp_rotation;
+  fit.valid = true;
+  fit.feature_pose = true;
+  fit.heading_deg = fp.yaw_deg;
+  fit.lateral_m = fp.lateral_m;
+  fit.forward_m = fp.forward_m;
+  fit.inliers = fp.inliers;
+  fit.R_q_p = fp.R_q_p;
+  fit.t_q_p = fp.t_q_p;
+  fit.cost = 1.0f / static_cast<float>(fp.inliers);
+  return fit;
+}
+
+RouteLocalizer::HeadingFit RouteLocalizer::fitHeadingHog(std::vector<std::vector<float>>& q,
+                                                         QueryLevels* levels, int place,
+                                                         bool rotation_only) const {
   const float* r = placeDesc(place);
   const size_t d = static_cast<size_t>(dim());
   if (levels) {
@@ -238,7 +388,8 @@ RouteLocalizer::HeadingFit RouteLocalizer::fitHeading(std::vector<std::vector<fl
   fit.rotation_heading_deg = fit.heading_deg;
   const std::vector<float> costs = scanCosts(q, r, d);
   for (float c : costs) fit.cost = std::min(fit.cost, c);
-  if (!(fit.valid && levels && params_.parallax_heading && route_.hasDepth())) return fit;
+  if (rotation_only || !(fit.valid && levels && params_.parallax_heading && route_.hasDepth()))
+    return fit;
   // Seeds: the rotation-only heading, then other local minima of the scan (the scan is
   // pulled off by parallax or by people, and its best minimum can be the wrong one).
   std::vector<double> seeds = {fit.heading_deg};
@@ -303,15 +454,15 @@ void RouteLocalizer::heading(std::vector<std::vector<float>>& q, QueryLevels* le
   // the best fit (lowest cost) gives the heading and the place it refers to.
   const int n = static_cast<int>(route_.size());
   const int centre = fix.heading_place;
-  HeadingFit chosen = fitHeading(q, levels, centre);
-  int chosen_place = centre;
+  HeadingFit chosen = fitHeading(q, levels, centre, params_.features.search);
+  int chosen_place = chosen.place;
   const int radius = chosen.valid ? params_.heading_fit_neighbours : 0;
   for (int k = std::max(0, centre - radius); k <= std::min(n - 1, centre + radius); ++k) {
     if (k == centre) continue;
-    const HeadingFit f = fitHeading(q, levels, k);
+    const HeadingFit f = fitHeading(q, levels, k, 0);
     if (f.valid && f.cost < chosen.cost * (1.0f - params_.heading_fit_margin)) {
       chosen = f;
-      chosen_place = k;
+      chosen_place = f.place;
     }
   }
   fix.heading_place = chosen_place;
@@ -324,6 +475,9 @@ void RouteLocalizer::heading(std::vector<std::vector<float>>& q, QueryLevels* le
   fix.lateral_m = chosen.lateral_m;
   fix.forward_m = chosen.forward_m;
   fix.heading_cost = chosen.cost;
+  fix.feature_pose = chosen.feature_pose;
+  fix.feature_inliers = chosen.inliers;
+  reanchorHeading(chosen, fix);
   fix.heading_range_deg = headingRange(q);
   if (levels) {
     // The range is what fits in the query camera, whether resampled or not.
@@ -366,11 +520,12 @@ RouteFix RouteLocalizer::headingAt(const cv::Mat& image, int place) {
   std::optional<QueryLevels> levels;
   if (query_camera_ && params_.seq.use_hog) levels.emplace(image, warp_);
   auto q = describe(image, levels ? &*levels : nullptr);
+  extractQueryFeatures(image);
   RouteFix fix;
   fix.place = place;
   fix.heading_place = place;
   // This place's view only (no neighbours), for diagnostics at a given place.
-  const HeadingFit f = fitHeading(q, levels ? &*levels : nullptr, place);
+  const HeadingFit f = fitHeading(q, levels ? &*levels : nullptr, place, 0);
   fix.heading_valid = f.valid;
   fix.heading_deg = f.heading_deg;
   fix.rotation_heading_deg = f.rotation_heading_deg;
@@ -380,6 +535,8 @@ RouteFix RouteLocalizer::headingAt(const cv::Mat& image, int place) {
   fix.lateral_m = f.lateral_m;
   fix.forward_m = f.forward_m;
   fix.heading_cost = f.cost;
+  fix.feature_pose = f.feature_pose;
+  fix.feature_inliers = f.inliers;
   return fix;
 }
 
@@ -425,6 +582,7 @@ RouteFix RouteLocalizer::process(const cv::Mat& image, int query_index) {
        k <= std::min(n - 1, fix.place + params_.heading_neighbours); ++k) {
     if (diff[k] < diff[fix.heading_place]) fix.heading_place = k;
   }
+  extractQueryFeatures(image);
   heading(q, levels ? &*levels : nullptr, fix);
   fix.process_ms =
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();

@@ -362,7 +362,7 @@ Features OrbExtractor::extract(const cv::Mat& image, const cv::Mat& depth_m,
         // Detected at integer level pixels: the division recovers them exactly.
         const int x = static_cast<int>(std::lround(kp.pt.x / s));
         const int y = static_cast<int>(std::lround(kp.pt.y / s));
-        kp.angle = static_cast<float>(icAngle(pyramid_[l], x, y));
+        kp.angle = params_.upright ? 0.0f : static_cast<float>(icAngle(pyramid_[l], x, y));
         at_level.emplace_back(static_cast<float>(x), static_cast<float>(y), 31.0f, kp.angle,
                               kp.response, 0);
       }

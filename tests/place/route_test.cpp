@@ -584,6 +584,83 @@ TEST(RouteHeading, MultiViewParallaxFitsOnePoseToNeighbouringViews) {
   EXPECT_FALSE(bad.validate().empty());
 }
 
+// Three places recorded a metre apart along the corridor with their ORB features (3D from
+// the rendered depth, file version 4): the feature pose (guided matching around the rotation
+// scan's pose, robust Gauss-Newton) finds the walker's turn to within a degree and the offset
+// to a decimetre, also half a metre ahead of the place and 25 degrees off, where the HOG
+// scans' grid cannot follow; with the feature pose off, the HOG scans give the heading.
+TEST(RouteHeading, FeaturePoseFindsTurnAndOffsetFromRecordedFeatures) {
+  const wayfinder::PinholeCamera rec = cameraWithHfov(61.7), wide = cameraWithHfov(120.0);
+  Route r;
+  r.geom = halfViewGeometry(rec);
+  r.geom.depth_width = r.geom.desc_width / 2;
+  r.geom.depth_height = r.geom.desc_height / 2;
+  const RouteRecordParams rp;
+  const wayfinder::vision::OrbExtractor orb = routeFeatureExtractor(rp);
+  const Corridor corridor(5);
+  for (int i = 0; i < 3; ++i) {
+    cv::Mat depth;
+    const Eigen::Vector3d at(0.0, 0.0, static_cast<double>(i));
+    const cv::Mat im = corridor.render(rec, 0.0, at, &depth);
+    RoutePlace p;
+    p.p_world = at;
+    p.q_world_cam = Eigen::Quaterniond::Identity();
+    p.distance_m = i;
+    r.places.push_back(p);
+    const auto h = routeHogAt(im, r.geom, 0.5 * im.cols);
+    const auto t = routeThumbAt(im, r.geom, 0.5 * im.cols);
+    const auto z = routeInvDepthAt(depth, r.geom);
+    r.hog.insert(r.hog.end(), h.begin(), h.end());
+    r.thumbs.insert(r.thumbs.end(), t.begin(), t.end());
+    r.inv_depth.insert(r.inv_depth.end(), z.begin(), z.end());
+    addPlaceFeatures(orb, im, depth, rp, &r);
+  }
+  ASSERT_TRUE(r.hasFeatures());
+  EXPECT_GT(r.featureCount(1), 100);
+  // The features survive a round trip; a file cut inside them is an input error.
+  const fs::path path = tempDir("route_features") / "r.wfroute";
+  writeRoute(path.string(), r);
+  const Route b = readRoute(path.string());
+  EXPECT_EQ(b.feature_start, r.feature_start);
+  EXPECT_EQ(b.feature_xyz, r.feature_xyz);
+  EXPECT_EQ(b.feature_desc, r.feature_desc);
+  {
+    std::ifstream in(path, std::ios::binary);
+    const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    const fs::path cut = path.parent_path() / "cut.wfroute";
+    std::ofstream(cut, std::ios::binary) << bytes.substr(0, bytes.size() - 1000);
+    EXPECT_THROW(readRoute(cut.string()), wayfinder::InputError);
+  }
+  RouteLocalizer loc(b, RouteLocalizerParams{});
+  loc.setQueryCamera(wide);
+  RouteLocalizerParams hog_only;
+  hog_only.features.enabled = false;
+  RouteLocalizer hog(b, hog_only);
+  hog.setQueryCamera(wide);
+  double hog_worst = 0.0;
+  for (const auto& [lateral, forward, turn] : std::vector<std::tuple<double, double, double>>{
+           {0.3, 0.0, 6.0}, {-0.35, 0.3, -12.0}, {0.2, -0.4, 15.0}, {0.45, 0.5, -25.0}}) {
+    const cv::Mat q =
+        corridor.render(wide, -turn, Eigen::Vector3d(lateral, 0.0, 1.0 + forward), nullptr);
+    const RouteFix f = loc.headingAt(q, 1);
+    ASSERT_TRUE(f.feature_pose) << "lateral " << lateral << " turn " << turn;
+    EXPECT_GE(f.feature_inliers, 12);
+    EXPECT_NEAR(f.heading_deg, turn, 1.0) << "lateral " << lateral << " turn " << turn;
+    EXPECT_NEAR(f.lateral_m, lateral, 0.1) << "lateral " << lateral << " turn " << turn;
+    EXPECT_NEAR(f.forward_m, forward, 0.15) << "lateral " << lateral << " turn " << turn;
+    const RouteFix g = hog.headingAt(q, 1);
+    EXPECT_FALSE(g.feature_pose);
+    hog_worst = std::max(hog_worst, std::abs(g.heading_deg - turn));
+  }
+  EXPECT_GT(hog_worst, 1.0);  // the HOG scans are coarser
+  RouteLocalizerParams bad;
+  bad.features.min_inliers = 3;
+  EXPECT_THROW(RouteLocalizer(b, bad), wayfinder::InputError);
+  bad = RouteLocalizerParams{};
+  bad.features.seeds = 0;
+  EXPECT_THROW(RouteLocalizer(b, bad), wayfinder::InputError);
+}
+
 // The query's half-octave levels (area averaging, our separable taps) agree with OpenCV's
 // INTER_AREA resize to within one grey level.
 TEST(RouteHeading, QueryLevelsAreAreaAverages) {

@@ -7,6 +7,7 @@
 #include <wayfinder/core/time.h>
 #include <wayfinder/io/image_folder.h>
 #include <wayfinder/vision/hog.h>
+#include <wayfinder/vision/orb_extractor.h>
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <opencv2/core/mat.hpp>
@@ -252,6 +253,10 @@ struct RoutePlace {
   double distance_m = 0.0;  ///< path length from the first place, m (0 unknown)
 };
 
+/// Distance at which a recorded feature without depth is stored (its ray times this), m: a
+/// point at least this far is "far" (see FeaturePoseParams::far_depth_m).
+constexpr double kFarFeatureM = 1000.0;
+
 /// A recorded route. Plain value type.
 struct Route {
   RouteGeometry geom;              ///< view geometry
@@ -260,7 +265,20 @@ struct Route {
   std::vector<float> hog;          ///< places * geom.hog_dim HOG values
   std::vector<float> thumbs;       ///< places * geom.thumb_dim() thumbnail values
   std::vector<float> inv_depth;    ///< places * geom.depth_dim() inverse depths (may be empty)
+  /// ORB features of each place's whole recorded image with a depth reading (RGB-D routes,
+  /// file version 4; empty: none): place i's are feature_start[i] .. feature_start[i + 1],
+  /// each a 3D point in its camera frame (x right, y down, z forward, metres) and a 32-byte
+  /// descriptor. They are not cut to the view: the heading is fitted to all the surveyor's
+  /// camera saw.
+  std::vector<uint32_t> feature_start;  ///< places + 1 offsets (empty without features)
+  std::vector<float> feature_xyz;       ///< 3 per feature, m
+  std::vector<uint8_t> feature_desc;    ///< 32 per feature
   size_t size() const { return places.size(); }
+  bool hasFeatures() const { return feature_start.size() == places.size() + 1; }
+  /// Number of features of place i (0 without features).
+  int featureCount(size_t i) const {
+    return hasFeatures() ? static_cast<int>(feature_start[i + 1] - feature_start[i]) : 0;
+  }
   bool hasDepth() const { return geom.depth_dim() > 0 && !inv_depth.empty(); }
   const float* invDepthOf(size_t i) const { return inv_depth.data() + i * geom.depth_dim(); }
   const float* hogOf(size_t i) const { return hog.data() + i * geom.hog_dim; }
@@ -274,6 +292,21 @@ struct RouteRecordParams {
                            ///< else every frame
   RouteViewParams view;    ///< how views are described
   bool with_depth = true;  ///< RGB-D folders: store each view's inverse-depth grid
+  /// RGB-D folders: ORB features (with depth) kept per place for the feature-based heading;
+  /// 0: none (file as version 3 apart from the version number).
+  int features = 500;
+  /// The recorded image is resized by this before its ORB features are taken: a wide query
+  /// camera sees a recorded view at a coarser angular resolution (the 120-degree query of the
+  /// table at about a third of the recorded camera's pixels per degree), and ORB's pyramid then
+  /// still overlaps in scale. In (0, 1].
+  double feature_scale = 0.5;
+  /// Upright ORB descriptors (no patch orientation): the walker's camera stays level.
+  bool upright_features = true;
+  /// Keep features without a depth reading too, as rays (Route::feature_xyz at kFarFeatureM);
+  /// off: used at far_depth_m they made the headings worse on the rendered runs.
+  bool far_features = false;
+  /// Share of the features reserved for keypoints with depth (vision::OrbExtractorParams).
+  double feature_depth_share = 0.5;
   /// Empty when valid; otherwise what is wrong.
   std::string validate() const;
 };
@@ -285,7 +318,18 @@ struct RouteRecordParams {
 Route recordRoute(const io::ImageFolder& sequence, const RouteRecordParams& params,
                   bool show_progress = false);
 
-/// Writes the .wfroute binary file (version 3: with the inverse-depth grids). Throws IoError.
+/// The ORB extractor recordRoute() uses for the places' features (params.features etc.).
+vision::OrbExtractor routeFeatureExtractor(const RouteRecordParams& params);
+/// Appends the features of the last place added to `route` (call once per place, in order,
+/// after adding it): ORB features of `image` resized by params.feature_scale, with the
+/// registered depth `depth_m` (CV_32FC1, metres, 0 = none) as 3D points in its camera
+/// (route->geom's intrinsics). Features without depth are kept as rays only with
+/// params.far_features.
+void addPlaceFeatures(const vision::OrbExtractor& orb, const cv::Mat& image, const cv::Mat& depth_m,
+                      const RouteRecordParams& params, Route* route);
+
+/// Writes the .wfroute binary file (version 4: with the inverse-depth grids and the ORB
+/// features). Throws IoError.
 void writeRoute(const std::string& path, const Route& route);
 /// Reads a .wfroute file. Throws IoError if unreadable, InputError if it is not a route file,
 /// has another version, or is truncated or inconsistent.

@@ -7,9 +7,11 @@
 #include <wayfinder/io/image_folder.h>
 #include <wayfinder/place/markov.h>
 #include <wayfinder/place/route.h>
+#include <wayfinder/place/route_pose.h>
 #include <wayfinder/place/seqslam.h>
 #include <opencv2/core/mat.hpp>
 #include <limits>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -35,6 +37,10 @@ struct RouteLocalizerParams {
   /// After the parallax scan: photometric refinement of its heading against the place's
   /// grey thumbnail (RGB-D routes with a query camera; see photometricHeading()).
   PhotometricRefineParams photometric;
+  /// Feature-based heading (routes with ORB features and a query camera model): the PnP pose
+  /// of the query relative to the heading place from matched ORB features gives the heading;
+  /// the HOG scans are the fallback when it fails (see featurePose()).
+  FeaturePoseParams features;
   /// Parallax searches around this many local minima of the rotation-only scan (best first,
   /// more than the search's yaw range apart); the lowest cost wins.
   int parallax_seeds = 1;
@@ -101,6 +107,8 @@ struct RouteFix {
   double lateral_m = 0.0;             ///< with parallax: estimated offset right of the route
   double forward_m = 0.0;             ///< with parallax: estimated offset ahead of the place
   float heading_cost = 0.0f;          ///< HOG difference of the heading's best fit
+  bool feature_pose = false;          ///< heading_deg came from the feature-based pose
+  int feature_inliers = 0;            ///< its PnP inliers (0: none)
   double process_ms = 0.0;            ///< wall time of process() for this frame, ms
 };
 
@@ -162,8 +170,27 @@ class RouteLocalizer {
     double parallax_heading_deg = 0.0;
     bool parallax = false, photometric = false;
     float cost = std::numeric_limits<float>::infinity();  // HOG difference of the best fit
+    int place = -1;                                       // the place the fit refers to
+    bool feature_pose = false;                            // from featurePose(): pose below
+    int inliers = 0;
+    Eigen::Matrix3d R_q_p = Eigen::Matrix3d::Identity();
+    Eigen::Vector3d t_q_p = Eigen::Vector3d::Zero();
   };
-  HeadingFit fitHeading(std::vector<std::vector<float>>& q, QueryLevels* levels, int place) const;
+  // ORB features of the current query frame (feature-based heading), when used.
+  std::shared_ptr<vision::OrbExtractor> orb_;
+  vision::Features query_features_;
+  PinholeCamera query_features_camera_;  // of query_features_ (the band of rows they are from)
+  bool have_query_features_ = false;
+  void extractQueryFeatures(const cv::Mat& image);
+  // Re-expresses a feature-pose heading at the place nearest its fitted position.
+  void reanchorHeading(const HeadingFit& fit, RouteFix& fix) const;
+  // `search`: with the feature pose, the places up to this far from `place` tried when its
+  // own pose fails (HeadingFit::place says which was used).
+  HeadingFit fitHeading(std::vector<std::vector<float>>& q, QueryLevels* levels, int place,
+                        int search) const;
+  // The HOG fit: rotation scan, then (unless rotation_only) the parallax-aware scan.
+  HeadingFit fitHeadingHog(std::vector<std::vector<float>>& q, QueryLevels* levels, int place,
+                           bool rotation_only) const;
   void heading(std::vector<std::vector<float>>& q, QueryLevels* levels, RouteFix& fix) const;
   int dim() const;
 };

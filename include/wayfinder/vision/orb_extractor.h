@@ -35,6 +35,10 @@ struct OrbExtractorParams {
   /// pose and BA residuals then weight depth like a pixel). 0.0017: Kinect-type random error
   /// 1.5 mm at 1 m (Khoshelham & Elberink 2012) plus 1/8 px disparity quantization (0.8 mm).
   double depth_sigma_1m = 0.0017;
+  /// Descriptors of the unrotated patch (angle 0) instead of the intensity-centroid
+  /// orientation: for cameras kept upright (route views matched across viewpoints, where the
+  /// orientation estimate of a coarse patch is itself a source of mismatches). Off: ORB.
+  bool upright = false;
   /// Empty when valid; otherwise what is wrong.
   std::string validate() const;
 };
