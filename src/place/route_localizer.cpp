@@ -17,6 +17,7 @@ RouteLocalizerParams RouteLocalizerParams::plainSeqSlam() {
   p.seq.use_dp = false;
   p.use_markov = false;
   p.scan_in_matching = false;
+  p.features.enabled = false;  // its own heading scan (thumbnails), not the feature pose
   return p;
 }
 
