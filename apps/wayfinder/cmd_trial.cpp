@@ -25,7 +25,7 @@ struct TrialArgs {
   std::string building = "office", from, to, localize = "slam", trace, map, obstacles = "off";
   std::string ocr = "plate", slam_dynamic = "both";
   std::string wall_scan = "on", lost_pose = "hold", gyro = "on", slam_gyro = "on", steps = "on",
-              lanes = "off", return_veers = "on";
+              lanes = "off", return_veers = "on", gyro_bias = "off";
   int people = 5, n = 20, sign_every = 2, slam_restart_after = 3;
   uint64_t seed = 1;
   double fps = 10, max_time = 0, min_m = 8, max_m = 30, veer = 6, speed = 1.0, lane_lead = 0.8,
@@ -46,6 +46,9 @@ ws::TrialParams params(const TrialArgs& a) {
   p.slam_restart_after = a.slam_restart_after;
   p.slam_dynamic = a.slam_dynamic;
   p.gyro_sigma_deg = a.gyro_sigma;
+  if (a.gyro_bias != "on" && a.gyro_bias != "off")
+    throw wayfinder::InputError("--gyro-bias must be on or off");
+  p.gyro_bias_state = a.gyro_bias == "on";
   p.localization.slam_step_tolerance_m = a.step_check;
   p.walker.veer_deg = a.veer;
   p.walker.speed_mps = a.speed;
@@ -264,6 +267,10 @@ void common(CLI::App* c, TrialArgs* a) {
   c->add_option("--gyro-sigma", a->gyro_sigma,
                 "sigma the plan filter gives a gyro yaw increment, deg (0: from the gyro model, "
                 "its white noise and bias over one frame)")
+      ->capture_default_str();
+  c->add_option("--gyro-bias", a->gyro_bias,
+                "on: the plan filter's particles carry the gyro's bias (drawn with the gyro "
+                "model's bias sigma), picked with the heading by the wall scan; off: none")
       ->capture_default_str();
   c->add_option("--step-check", a->step_check,
                 "a tracked SLAM step differing from the step counter's by more than this, m, "

@@ -49,6 +49,8 @@ std::string PlanLocalizerParams::validate() const {
     return "scan_outlier_prob must be in (0, 1)";
   if (!(lost_noise_scale >= 1)) return "lost_noise_scale must be >= 1";
   if (!(step_noise_frac >= 0)) return "step_noise_frac must be >= 0";
+  if (!(imu_bias_sigma_deg_s >= 0 && imu_bias_walk_deg_s >= 0))
+    return "imu_bias_sigma_deg_s and imu_bias_walk_deg_s must be >= 0";
   return {};
 }
 
@@ -83,11 +85,13 @@ double PlanLocalizer::gauss(double sigma) {
 }
 
 void PlanLocalizer::seed(const PlanPose& pose, double sigma_m, double sigma_yaw) {
+  const double bias0 = gyroBias();  // a re-seed keeps what was learnt of the gyro
   particles_.assign(p_.particles, {});
   for (auto& pt : particles_) {
     pt.p = pose.p + Eigen::Vector2d(gauss(sigma_m), gauss(sigma_m));
     pt.yaw = wrapAngle(pose.yaw + gauss(sigma_yaw));
     pt.w = 1.0 / p_.particles;
+    pt.gyro_bias = bias0 + gauss(p_.imu_bias_sigma_deg_s * kDeg);
   }
   localized_ = true;
 }
@@ -105,11 +109,13 @@ void PlanLocalizer::resetOdometry() {
   if (!localized_) sightings_.clear();
 }
 
-void PlanLocalizer::update(TimeNs, const PlanPose& T_slam_body, std::optional<double> imu_dyaw,
+void PlanLocalizer::update(TimeNs t_ns, const PlanPose& T_slam_body, std::optional<double> imu_dyaw,
                            bool predicted_only, std::optional<double> step_m,
                            bool slam_translation) {
   const std::optional<PlanPose> prev = last_slam_;
   last_slam_ = T_slam_body;
+  const double dt = last_t_ ? std::max(0.0, nsToSeconds(t_ns - *last_t_)) : 0.0;
+  last_t_ = t_ns;
   if (!localized_) return;
   // The step counter walks on where SLAM has no translation (lost, or no points with depth).
   const bool by_steps = step_m && (predicted_only || !slam_translation || !prev);
@@ -127,22 +133,29 @@ void PlanLocalizer::update(TimeNs, const PlanPose& T_slam_body, std::optional<do
   double yaw_sigma =
       scale * (p_.rot_noise_frac * std::abs(dyaw) + p_.rot_noise_per_m_deg * kDeg * dist);
   // SLAM's turn is a guess when it lost the frame, and suspect when it could not fix the
-  // translation (part of the image motion taken for a turn): the gyro's alone.
-  if (imu_dyaw && (predicted_only || !prev || !slam_translation)) {
-    dyaw = *imu_dyaw;
+  // translation (part of the image motion taken for a turn): the gyro's alone. Otherwise
+  // the two increments are fused by inverse variance; each particle takes its own bias off
+  // the gyro's (imu_bias_sigma_deg_s).
+  const bool gyro_alone = imu_dyaw && (predicted_only || !prev || !slam_translation);
+  const double vi = std::pow(p_.imu_yaw_sigma_deg * kDeg, 2);
+  const double vo = std::max(yaw_sigma * yaw_sigma, 1e-12);
+  const double gyro_w = !imu_dyaw ? 0.0 : gyro_alone ? 1.0 : vo / (vi + vo);
+  if (gyro_alone) {
     yaw_sigma = p_.imu_yaw_sigma_deg * kDeg;
-  } else if (imu_dyaw) {  // inverse-variance fusion of the two yaw increments
-    const double vi = std::pow(p_.imu_yaw_sigma_deg * kDeg, 2);
-    const double vo = std::max(yaw_sigma * yaw_sigma, 1e-12);
-    dyaw = (dyaw * vi + *imu_dyaw * vo) / (vi + vo);
+  } else if (imu_dyaw) {
     yaw_sigma = std::sqrt(vi * vo / (vi + vo));
   }
+  const bool biased = imu_dyaw && p_.imu_bias_sigma_deg_s > 0;
+  const double bias_walk = p_.imu_bias_walk_deg_s * kDeg * std::sqrt(dt);
   for (auto& pt : particles_) {
     const Eigen::Vector2d d = d_body + Eigen::Vector2d(gauss(trans_sigma), gauss(trans_sigma));
     const Eigen::Vector2d np = pt.p + rot(pt.yaw, d);
     if (!plan_.lineOfSight(floor_, pt.p, np, /*through_doors=*/true)) pt.w *= p_.wall_hit_weight;
     pt.p = np;
-    pt.yaw = wrapAngle(pt.yaw + dyaw + gauss(yaw_sigma));
+    const double gyro = imu_dyaw ? *imu_dyaw - (biased ? pt.gyro_bias * dt : 0.0) : 0.0;
+    const double turn = gyro_w * gyro + (1.0 - gyro_w) * dyaw;
+    pt.yaw = wrapAngle(pt.yaw + turn + gauss(yaw_sigma));
+    if (biased) pt.gyro_bias += gauss(bias_walk);
   }
   normalizeAndResample();
 }
@@ -403,6 +416,12 @@ PlanPose PlanLocalizer::estimate() const {
   }
   e.yaw = std::atan2(sy, sx);
   return e;
+}
+
+double PlanLocalizer::gyroBias() const {
+  double b = 0;
+  for (const auto& pt : particles_) b += pt.w * pt.gyro_bias;
+  return b;
 }
 
 double PlanLocalizer::positionSigma() const {

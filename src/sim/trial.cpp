@@ -161,6 +161,7 @@ TrialResult runTrial(const map::FloorPlan& plan, const TrialParams& params,
         std::hypot(params.gyro_noise_density * std::sqrt(1.0 / params.fps),
                    params.gyro_bias_sigma / params.fps) /
         kDeg;
+  gp.filter.imu_bias_sigma_deg_s = params.gyro_bias_state ? params.gyro_bias_sigma / kDeg : 0.0;
   nav::GuideLocalization loc(plan, start, gp);
   const bool render = use_slam || params.read_signs_gt;
   // WF_TRIAL_DEBUG: SLAM's state changes too.

@@ -324,3 +324,41 @@ TEST(PlanLocalizer, WithoutSlamTranslationTheGyroAloneTurns) {
   EXPECT_NEAR(walk(false), 0.0, 3 * kDeg);
   EXPECT_GT(walk(true), 10 * kDeg);  // fused: SLAM's turn counts for much of it
 }
+
+TEST(PlanLocalizer, ParticlesCarryingTheGyroBiasKeepTheHeadingOnALongWalk) {
+  // East along the south corridor for 18 s; the heading comes from a gyro with a 0.5 deg/s
+  // bias (SLAM's translation untrusted: the step counter moves, the gyro turns), the walls seen
+  // in depth correct it. Per-frame gyro noise cannot absorb a bias (9 deg by the end); with
+  // the bias as part of each particle the scan picks it.
+  auto walk = [&](double bias_sigma_deg_s) {
+    PlanLocalizerParams params;
+    params.imu_yaw_sigma_deg = 0.05;
+    params.imu_bias_sigma_deg_s = bias_sigma_deg_s;
+    PlanLocalizer pf(office(), 0, params);
+    PlanPose truth;
+    truth.p = {6.0, 5.0};
+    pf.initialize(truth);
+    const PlanPose slam;  // no trusted SLAM motion
+    double sum = 0;
+    for (int k = 0; k <= 180; ++k) {
+      if (k > 0) truth.p.x() += 0.1;
+      pf.update(secondsToNs(0.1 * k), slam, k > 0 ? 0.5 * kDeg * 0.1 : 0.0, false, 0.1, false);
+      pf.observeScan(castScan(office(), 0, truth));
+      if (k > 90) sum += std::abs(wrapAngle(pf.estimate().yaw)) / 90;
+    }
+    return std::pair(sum, pf.gyroBias());
+  };
+  const auto [with_bias, bias] = walk(0.3);
+  const auto [without, none] = walk(0.0);
+  std::printf(
+      "mean heading error over the last 9 s: %.2f deg with the bias state (bias %.3f "
+      "deg/s), %.2f deg without\n",
+      with_bias / kDeg, bias / kDeg, without / kDeg);
+  EXPECT_LT(with_bias, 0.6 * without);
+  EXPECT_GT(without, 1.5 * kDeg);  // the bias turns a filter without it
+  EXPECT_NEAR(bias, 0.5 * kDeg, 0.25 * kDeg);
+  EXPECT_EQ(none, 0.0);
+  PlanLocalizerParams bad;
+  bad.imu_bias_sigma_deg_s = -1;
+  EXPECT_THROW(PlanLocalizer(office(), 0, bad), InputError);
+}

@@ -22,12 +22,19 @@ namespace wayfinder::nav {
 
 /// Noise and behaviour of the filter.
 struct PlanLocalizerParams {
-  int particles = 400;                 ///< number of particles
-  double trans_noise_frac = 0.08;      ///< odometry translation sigma per metre moved
-  double trans_noise_min_m = 0.01;     ///< ... plus this per step, m
-  double rot_noise_frac = 0.05;        ///< odometry rotation sigma per radian turned
-  double rot_noise_per_m_deg = 1.0;    ///< ... plus this per metre moved, deg
-  double imu_yaw_sigma_deg = 1.0;      ///< sigma of an IMU yaw increment, deg
+  int particles = 400;               ///< number of particles
+  double trans_noise_frac = 0.08;    ///< odometry translation sigma per metre moved
+  double trans_noise_min_m = 0.01;   ///< ... plus this per step, m
+  double rot_noise_frac = 0.05;      ///< odometry rotation sigma per radian turned
+  double rot_noise_per_m_deg = 1.0;  ///< ... plus this per metre moved, deg
+  double imu_yaw_sigma_deg = 1.0;    ///< sigma of an IMU yaw increment, deg
+  /// A gyro's bias is the same from frame to frame, so it turns the heading steadily (a
+  /// 0.3 deg/s bias is 9 deg in 30 s) where independent per-frame noise would average out.
+  /// When > 0, each particle carries its own bias (drawn with this sigma at initialization,
+  /// deg/s, plus a random walk of imu_bias_walk_deg_s per sqrt(s)) and takes it off the IMU
+  /// increments, so the wall scan and doors pick the bias along with the heading. 0: none.
+  double imu_bias_sigma_deg_s = 0.0;
+  double imu_bias_walk_deg_s = 0.02;
   double door_sigma_m = 0.4;           ///< sigma of a door position seen in depth, m
   double sign_beside_door_m = 0.0;     ///< sign centre beyond the door's half width (left/right
                                        ///< signs), m; 0: signs are matched at the door centre
@@ -118,6 +125,8 @@ class PlanLocalizer {
   PlanPose estimate() const;
   /// 1-sigma position spread of the particles, m.
   double positionSigma() const;
+  /// Weighted mean of the particles' gyro bias, rad/s (0 without imu_bias_sigma_deg_s).
+  double gyroBias() const;
   /// SLAM-to-plan transform found by the preliminary stage (or implied by initialize()).
   const Rigid2& slamToPlan() const { return T_plan_slam_; }
   /// Times the filter re-seeded around a door after losing consistency.
@@ -130,6 +139,7 @@ class PlanLocalizer {
     Eigen::Vector2d p;
     double yaw;
     double w;
+    double gyro_bias = 0.0;  ///< rad/s (imu_bias_sigma_deg_s)
   };
   struct DoorSighting {
     std::string number;
@@ -150,6 +160,7 @@ class PlanLocalizer {
   std::vector<double> wall_dirs_;  ///< plan wall directions modulo pi, rad
   bool localized_ = false;
   std::optional<PlanPose> last_slam_;
+  std::optional<TimeNs> last_t_;
   Rigid2 T_plan_slam_;
   std::vector<DoorSighting> sightings_;  ///< preliminary stage
   int inconsistent_in_row_ = 0, inconsistent_total_ = 0, reseeds_ = 0;

@@ -81,6 +81,10 @@ struct TrialParams {
   /// (white noise over one frame and the bias over one frame, in quadrature), the honest one.
   /// The filter's own default (PlanLocalizerParams::imu_yaw_sigma_deg) when > 0.
   double gyro_sigma_deg = 0.0;
+  /// The plan filter's particles carry the gyro's bias (PlanLocalizerParams::imu_bias_sigma_deg_s
+  /// = gyro_bias_sigma): the scan picks the bias with the heading. Off by default (Round 9 of
+  /// docs/guidance.md: the fixed SLAM set 8/9 with it, 9/9 without).
+  bool gyro_bias_state = false;
   /// The trial's SLAM rejects features on moving people (slam::DynamicFilterParams mode: "off",
   /// "detect", "geometry", "both"; docs/crowds.md).
   std::string slam_dynamic = "both";
