@@ -414,6 +414,10 @@ void addCommand_slam(CLI::App& app) {
   cmd->add_option("--ba-window", o->tuning.mapper.ba_window,
                   "covisible keyframes optimized in local BA")
       ->capture_default_str();
+  cmd->add_option("--min-tri-depth", o->tuning.mapper.min_triangulation_depth_m,
+                  "points triangulated nearer than this to a keyframe are dropped (a depth "
+                  "camera would have read them), m; 0: kept")
+      ->capture_default_str();
   cmd->add_option("--sync-keyframes", o->tuning.tracker.sync_keyframes,
                   "threaded mode: tracking waits for mapping while a map segment has at most "
                   "this many keyframes (0: never)")

@@ -302,7 +302,9 @@ int LocalMapper::triangulate(KeyFrameId kf_id) {
       if (std::abs(X(3)) < 1e-12) continue;
       const Eigen::Vector3d pw = X.head<3>() / X(3);
       const Eigen::Vector3d pc1 = T1 * pw, pc2 = T2 * pw;
-      if (pc1.z() <= 0 || pc2.z() <= 0) continue;
+      // Nearer than a depth camera's range yet without a reading: a mismatch.
+      const double min_z = params_.mapper.min_triangulation_depth_m;
+      if (pc1.z() <= min_z || pc2.z() <= min_z) continue;
       const int o1 = k->features.keypoints[i].octave, o2 = n->features.keypoints[j].octave;
       if ((projectStereo(K_, pc1).head<2>() - k->features.undist[i]).squaredNorm() >
               kChi2Mono * level_sigma2_[o1] ||

@@ -54,6 +54,7 @@ std::string LocalMapperParams::validate() const {
   if (!(redundant_ratio > 0 && redundant_ratio <= 1))
     os << "mapper.redundant_ratio must be in (0, 1]; ";
   if (queue_capacity < 1) os << "mapper.queue_capacity must be >= 1; ";
+  if (!(min_triangulation_depth_m >= 0)) os << "mapper.min_triangulation_depth_m must be >= 0; ";
   return os.str();
 }
 

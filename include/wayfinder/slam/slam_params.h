@@ -110,7 +110,15 @@ struct LocalMapperParams {
   double redundant_ratio = 0.9;       ///< keyframe culled when this share of its points is
                                       ///< seen by 3 others at similar scale
   bool fuse = true;                   ///< merge duplicate points with neighbours
-  int queue_capacity = 8;             ///< bounded keyframe queue (threaded mode)
+  /// Points triangulated from two keyframes nearer than this to either camera are dropped, m
+  /// (0: kept, as before). A point that near moves by tens of pixels per centimetre of camera
+  /// translation, so a mismatched one (repeated texture, the edge of a passing person) holds
+  /// the translation to where it stays in the image; real surfaces that near are rare at
+  /// walking height, and a depth camera reads most of them from ~0.4-0.5 m. On walking_xyz
+  /// three points on a door sign 6 m away were triangulated 0.1-0.15 m in front of the camera
+  /// and the track drifted 0.45 m (docs/crowds.md, Round 9).
+  double min_triangulation_depth_m = 0.5;
+  int queue_capacity = 8;  ///< bounded keyframe queue (threaded mode)
   /// Empty when valid; otherwise what is wrong.
   std::string validate() const;
 };
