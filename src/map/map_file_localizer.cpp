@@ -26,6 +26,8 @@ std::string MapLocalizerParams::validate() const {
   if (!(prior_s >= 0)) os << "prior_s must be >= 0; ";
   if (!(gate_m >= 0) || !(max_speed_mps >= 0) || !(gate_deg >= 0) || !(max_turn_dps >= 0))
     os << "gate_m, max_speed_mps, gate_deg and max_turn_dps must be >= 0; ";
+  if (override_inliers < 1 || !(override_ratio >= 1))
+    os << "override_inliers must be >= 1 and override_ratio >= 1; ";
   if (nearby_candidates < 0 || !(nearby_m >= 0) || !(nearby_deg >= 0))
     os << "nearby_candidates, nearby_m and nearby_deg must be >= 0; ";
   return os.str();
@@ -258,25 +260,33 @@ LocalizationResult MapLocalizer::localize(const std::vector<cv::KeyPoint>& keypo
         tries.emplace_back(static_cast<int64_t>(c.keyframe), c.score);
     }
   }
-  LocalizationResult best;
+  LocalizationResult best, best_refused;
   int refused = 0;
   for (const auto& [kf, score] : tries) {
     LocalizationResult r = tryKeyframe(kf, keypoints, descriptors, camera, features);
     r.score = score;
     if (r.localized && gated && !inGate(r.T_world_cam)) {
       ++refused;
+      if (r.inliers > best_refused.inliers) best_refused = r;
       r.localized = false;
     }
     if (r.localized && (!best.localized || r.inliers > best.inliers)) best = r;
     if (best.localized && best.inliers >= 3 * params_.min_inliers) break;  // clearly good
     if (!best.localized && r.matches > best.matches) best = r;
   }
+  // A weak fix (a look-alike at a cold start) must not hold the gate shut against a far
+  // stronger one: that one is taken and becomes the prior.
+  if (!best.localized && best_refused.localized &&
+      best_refused.inliers >= params_.override_inliers &&
+      best_refused.inliers >= params_.override_ratio * prior_inliers_)
+    best = best_refused;
   best.gated = refused;
   last_keyframe_ = best.localized ? best.keyframe : (gated ? last_keyframe_ : -1);
   if (best.localized && t_ns) {
     has_prior_ = true;
     prior_T_world_cam_ = best.T_world_cam;
     prior_t_ns_ = *t_ns;
+    prior_inliers_ = best.inliers;
   }
   return best;
 }

@@ -288,3 +288,29 @@ TEST(MapLocalizer, AFixFarFromTheLastOneIsRefusedUntilThePriorExpires) {
   ASSERT_TRUE(untimed.localize(featuresOf(a, poseAt(1.2, 0.05), cam), cam).localized);
   EXPECT_TRUE(untimed.localize(far, cam).localized);
 }
+
+// A cold start on a weak fix (few features: a look-alike seen through a crowd) must not hold
+// the gate shut: a fix far away with many times its inliers is taken and becomes the prior.
+TEST(MapLocalizer, AFarStrongerFixOverridesAWeakPrior) {
+  Scene a = makeScene();
+  Scene b = makeScene();
+  cv::randu(b.descriptors, 0, 256);
+  for (auto& p : b.points) p.x() += 10.0;
+  const wayfinder::PinholeCamera cam;
+  const wm::MapData m = makeTwoPlaceMap(a, b, cam);
+  const int64_t ms = 1'000'000;
+  wm::MapLocalizer loc(m);
+  auto weak = featuresOf(a, poseAt(1.2, 0.05), cam);
+  for (size_t i = 40; i < weak.size(); ++i) weak.dynamic[i] = 1;  // 40 features left
+  const auto r0 = loc.localize(weak, cam, 0);
+  ASSERT_TRUE(r0.localized);
+  ASSERT_LT(r0.inliers, 41);
+  const auto far = featuresOf(b, poseAt(11.2, 0.05), cam);
+  const auto r1 = loc.localize(far, cam, 33 * ms);
+  ASSERT_TRUE(r1.localized);
+  EXPECT_GE(r1.gated, 1);
+  EXPECT_GE(r1.inliers, 2 * r0.inliers);
+  EXPECT_LT((r1.T_world_cam.translation() - Eigen::Vector3d(11.2, 0, 0)).norm(), 0.05);
+  // It is the prior now: the weak view of the first place, 33 ms on, is refused.
+  EXPECT_FALSE(loc.localize(weak, cam, 66 * ms).localized);
+}

@@ -48,6 +48,11 @@ struct MapLocalizerParams {
   double max_speed_mps = 2.0;
   double gate_deg = 20.0;
   double max_turn_dps = 120.0;
+  /// A refused fix is taken all the same (and becomes the prior) when it has at least
+  /// override_inliers inliers and override_ratio times those of the last fix: a weak fix at a
+  /// look-alike place (a cold start on the next door) must not keep the gate shut.
+  int override_inliers = 75;
+  double override_ratio = 2.0;
   int nearby_candidates = 3;
   double nearby_m = 3.0;
   double nearby_deg = 60.0;
@@ -95,6 +100,7 @@ class MapLocalizer {
   bool has_prior_ = false;
   SE3 prior_T_world_cam_;
   TimeNs prior_t_ns_ = 0;
+  int prior_inliers_ = 0;
   std::vector<int64_t> covisible(int64_t id, int n) const;
   /// Keyframes within nearby_m and nearby_deg of a pose, nearest first, at most n.
   std::vector<int64_t> nearby(const SE3& T_world_cam, int n) const;
