@@ -26,7 +26,10 @@ namespace {
 
 struct MapOptions {
   std::string dataset, out, vocab, floorplan, camera_yaml, info_path;
-  std::string loop = "on", dynamic = "off", traj_out, reinit = "on", loops_json;
+  // A survey maps the building, not its people: the crowd filter is on (office_loop: people
+  // walking ahead dragged the map 0.25-2.4 m; ATE 0.442 m with off, 0.051 m with both and the
+  // relocalization gate, whose false relocalizations across a loss it stops).
+  std::string loop = "on", dynamic = "both", traj_out, reinit = "on", loops_json;
   int64_t max_frames = -1;
   int loop_global_ba = wayfinder::slam::LoopCloserParams{}.global_ba_iterations;
   int final_ba = wayfinder::slam::LocalMapperParams{}.final_ba_iterations;
@@ -37,7 +40,7 @@ struct MapOptions {
   int merge_confirm_kf = wayfinder::slam::LoopCloserParams{}.merge_confirm_keyframes;
   double min_turn_deg = wayfinder::slam::LoopCloserParams{}.min_turn_deg;
   int bridge_kf = wayfinder::slam::LoopCloserParams{}.bridge_keyframes;
-  double reloc_gate_m = wayfinder::slam::TrackerParams{}.reloc_gate_m;
+  double reloc_gate_m = 1.0;
   std::vector<std::string> dynamic_set;
   bool threaded = false;
   bool quiet = false;
