@@ -23,10 +23,11 @@ namespace {
 
 struct TrialArgs {
   std::string building = "office", from, to, localize = "slam", trace, map, obstacles = "off";
-  std::string ocr = "plate", slam_dynamic = "both";
+  std::string ocr = "oblique", slam_dynamic = "both";
   std::string wall_scan = "on", lost_pose = "hold", gyro = "on", slam_gyro = "on", steps = "on",
               lanes = "off", return_veers = "on", gyro_bias = "off";
   int people = 5, n = 20, sign_every = 2, slam_restart_after = 3;
+  double sign_beside_door = -1;
   uint64_t seed = 1;
   double fps = 10, max_time = 0, min_m = 8, max_m = 30, veer = 6, speed = 1.0, lane_lead = 0.8,
          lane_length = 2.5, obstacle_memory = 0, route_clearance = 0, cane_sweep = 0,
@@ -40,6 +41,7 @@ ws::TrialParams params(const TrialArgs& a) {
   p.seed = a.seed;
   p.fps = a.fps;
   p.sign_every = a.sign_every;
+  p.sign_beside_door_m = a.sign_beside_door;
   p.max_time_s = a.max_time;
   p.localize = a.localize;
   p.ocr = a.ocr;
@@ -228,6 +230,10 @@ void common(CLI::App* c, TrialArgs* a) {
   c->add_option("--seed", a->seed, "seed (world, people, noise, walker)")->capture_default_str();
   c->add_option("--fps", a->fps, "camera frames and control steps per second")
       ->capture_default_str();
+  c->add_option("--sign-beside-door", a->sign_beside_door,
+                "the plan filter's door signs: centre this far beyond the door's half width, m "
+                "(negative: where the simulator renders its plates, 0.28; 0: at the door)")
+      ->capture_default_str();
   c->add_option("--sign-every", a->sign_every, "read door signs on every Nth frame")
       ->capture_default_str();
   c->add_option("--localize", a->localize,
@@ -278,8 +284,8 @@ void common(CLI::App* c, TrialArgs* a) {
                 "filter; negative: no check)")
       ->capture_default_str();
   c->add_option("--ocr", a->ocr,
-                "door signs: plate (every plate reading a landmark) or oblique (corridor views, "
-                "the plan's numbers, confirmed across frames; `sim ocr`)")
+                "door signs: oblique (corridor views, the plan's numbers, confirmed across "
+                "frames; `sim ocr`) or plate (the earlier reader: every plate reading a landmark)")
       ->capture_default_str();
   c->add_option("--max-time", a->max_time, "give up after this, s (0: 2.5 x optimal + 30 s)");
   c->add_option("--veer", a->veer, "walker veer, deg (1 sigma)")->capture_default_str();

@@ -15,6 +15,7 @@ std::string SceneParams::validate() const {
   if (poster_spacing_m < 0) return "poster_spacing_m must be >= 0";
   if (!(sign_height_m > 0.5)) return "sign_height_m must be > 0.5";
   if (!(sign_width_m > 0.05) || !(sign_height_size_m > 0.03)) return "sign size too small";
+  if (!(sign_gap_m >= 0)) return "sign_gap_m must be >= 0";
   if (!(decal_offset_m > 0)) return "decal_offset_m must be > 0";
   if (!(global_light > 0)) return "global_light must be > 0";
   return {};
@@ -261,7 +262,7 @@ struct Builder {
       Vec2 c = d.position;
       double zc = P.sign_height_m;
       double w = P.sign_width_m, h = P.sign_height_size_m;
-      const double side = d.width_m / 2 + 0.08 + w / 2;
+      const double side = d.width_m / 2 + P.signBesideDoorM();
       switch (d.sign_side) {
         case map::SignSide::Right:
           c += side * right;

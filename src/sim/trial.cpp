@@ -28,6 +28,25 @@ namespace {
 
 constexpr double kDeg = std::numbers::pi / 180.0;
 
+// A sign's depth (the median in its box) against its size: a plate of plate_h_m whose quad
+// is h px high lies about fy plate_h_m / h away. A box over a person in front of the sign
+// (their head beside the plate) has the person's depth, metres short: no landmark then.
+bool depthFitsSize(const cv::Mat& depth_m, const vision::DoorSignReading& rd,
+                   const PinholeCamera& cam, double plate_h_m, double* ratio) {
+  if (rd.corners.size() != 4) return true;
+  const double h =
+      0.5 * (cv::norm(rd.corners[3] - rd.corners[0]) + cv::norm(rd.corners[2] - rd.corners[1]));
+  const cv::Rect r = rd.box & cv::Rect(0, 0, depth_m.cols, depth_m.rows);
+  std::vector<float> v;
+  for (int y = r.y; y < r.y + r.height; ++y)
+    for (int x = r.x; x < r.x + r.width; ++x)
+      if (const float d = depth_m.at<float>(y, x); d > 0 && std::isfinite(d)) v.push_back(d);
+  if (v.empty() || h < 1) return true;
+  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+  *ratio = cam.fy * plate_h_m / h / v[v.size() / 2];
+  return *ratio < 1.4;
+}
+
 const map::Destination& findPlace(const map::FloorPlan& plan, const std::string& query) {
   if (const map::Destination* d = plan.findDestination(query)) return *d;
   throw InputError("trial: no place '" + query + "' in '" + plan.name() + "'");
@@ -148,6 +167,10 @@ TrialResult runTrial(const map::FloorPlan& plan, const TrialParams& params,
   int lost_in_row = 0;
   std::unique_ptr<vision::DoorSignReader> reader;
   nav::GuideLocalizationParams gp = params.localization;
+  // The signs are where the simulator renders them (else every reading of a sign beside its
+  // door pulls the filter 0.73 m along the wall: the door's half width plus the offset).
+  gp.filter.sign_beside_door_m =
+      params.sign_beside_door_m < 0 ? sp.scene.signBesideDoorM() : params.sign_beside_door_m;
   gp.initialize_at_start = params.init_at_start;
   gp.scan = params.wall_scan;
   gp.camera_height_m = params.eye_height_m;
@@ -325,7 +348,13 @@ TrialResult runTrial(const map::FloorPlan& plan, const TrialParams& params,
         if (debug)
           std::fprintf(stderr, "sign t %.2f: accepted %s at body %.2f %.2f\n", t, rd.text.c_str(),
                        body ? body->x() : -1.0, body ? body->y() : -1.0);
-        if (use_slam) loc.observeDoor(rd.text, body);
+        // A box over a near occluder beside the sign: no landmark (its depth is the occluder's).
+        double ratio = 0;
+        const bool mixed = !depthFitsSize(in.depth_m, rd, cam, sp.scene.sign_height_size_m, &ratio);
+        if (debug && mixed)
+          std::fprintf(stderr, "sign t %.2f: %s not used (nearer than its size says: %.2fx)\n", t,
+                       rd.text.c_str(), ratio);
+        if (use_slam && !mixed) loc.observeDoor(rd.text, body);
         ++res.ocr_reads;
         // Right: a sign with this number within 4 m, or in view (a far sign read right).
         bool correct = false;

@@ -5,6 +5,7 @@
 #include <cstdlib>
 #include <opencv2/imgcodecs.hpp>
 #include <wayfinder/map/floorplan.h>
+#include <wayfinder/nav/plan_localizer.h>
 #include <wayfinder/sim/camera_path.h>
 #include <wayfinder/sim/scene.h>
 #include <wayfinder/sim/sensor.h>
@@ -64,4 +65,30 @@ TEST(SimSigns, DoorNumbersAreReadableFromOneToThreeMetres) {
   // off the sign's axis, where the reader (not the print) often fails.
   EXPECT_EQ(near_read, 6) << log;
   EXPECT_GE(read, 7) << log;
+}
+
+// The trials' plan filter and their "signs passed" score put a door's sign where the scene
+// renders it (TrialParams::sign_beside_door_m < 0): beside the door, not at the door.
+TEST(SimSigns, TheSignBesideADoorIsWhereTheTrialsPutIt) {
+  for (const char* b : {"office", "corridor_repetitive"}) {
+    const auto plan = wayfinder::map::loadFloorPlan(std::string(WAYFINDER_SOURCE_DIR) +
+                                                    "/data/buildings/" + b + ".json");
+    const ws::SceneParams sp;
+    const ws::Scene scene = ws::Scene::build(plan, 0, sp, 1);
+    int checked = 0;
+    for (const auto& d : plan.floors()[0].doors) {
+      if (d.sign_side != wayfinder::map::SignSide::Left &&
+          d.sign_side != wayfinder::map::SignSide::Right)
+        continue;
+      for (const auto& s : scene.signs()) {
+        if (s.text != d.sign_text) continue;
+        const Eigen::Vector2d rendered = s.centre.head<2>();
+        EXPECT_LT((wayfinder::nav::signPosition(d, sp.signBesideDoorM()) - rendered).norm(), 0.02)
+            << b << " " << d.sign_text;
+        EXPECT_GT((wayfinder::nav::signPosition(d, 0.0) - rendered).norm(), 0.7);
+        ++checked;
+      }
+    }
+    EXPECT_GE(checked, 10) << b;
+  }
 }

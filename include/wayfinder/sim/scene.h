@@ -19,8 +19,12 @@ struct SceneParams {
   double sign_height_m = 1.55;       ///< centre of door signs above the floor, m
   double sign_width_m = 0.40;        ///< m
   double sign_height_size_m = 0.20;  ///< m
-  double decal_offset_m = 0.004;     ///< decals stand this far in front of their wall, m
-  double global_light = 1.0;         ///< multiplies every area's light
+  double sign_gap_m = 0.08;          ///< between a door's edge and its sign plate beside it, m
+  /// Where a sign beside a door is: its centre this far beyond the door's half width, m
+  /// (nav::signPosition's beside_door_m).
+  double signBesideDoorM() const { return sign_gap_m + sign_width_m / 2; }
+  double decal_offset_m = 0.004;  ///< decals stand this far in front of their wall, m
+  double global_light = 1.0;      ///< multiplies every area's light
   /// Empty when valid; otherwise what is wrong.
   std::string validate() const;
 };

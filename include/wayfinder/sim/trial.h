@@ -47,16 +47,20 @@ struct TrialParams {
   /// Passed signs that were in view of a reading frame within this range are also counted
   /// apart (TrialResult::signs_in_view_near): what a forward camera could read, m.
   double sign_view_m = 2.5;
+  /// Where the plan filter (and the "signs passed" score) puts a door's sign: its centre this
+  /// far beyond the door's half width (nav::signPosition), m. Negative: where the simulator
+  /// renders its plates (SceneParams::signBesideDoorM, 0.28 m); 0: at the door (before).
+  double sign_beside_door_m = -1;
   double eye_height_m = 1.6;  ///< camera height, m
   double pitch_rad = -0.08;   ///< camera pitch, rad (negative: down)
   bool sensor_noise = true;   ///< depth and colour noise models on
   /// With localize "gt": still render the walker's frames and read the door signs on them
   /// (no SLAM): the OCR bench (`wayfinder sim ocr`) and the "signs read" figure at low cost.
   bool read_signs_gt = false;
-  /// Door-sign reading: "plate" (the reader of earlier rounds, every reading a landmark) or
-  /// "oblique" (vision::DoorSignParams::oblique with the plan's numbers, the camera's
-  /// intrinsics, and DoorSignVoter deciding which readings become landmarks).
-  std::string ocr = "plate";
+  /// Door-sign reading: "oblique" (vision::DoorSignParams::oblique with the plan's numbers,
+  /// the camera's intrinsics, and DoorSignVoter deciding which readings become landmarks) or
+  /// "plate" (the reader of earlier rounds, every reading a landmark).
+  std::string ocr = "oblique";
   WalkerParams walker;
   nav::RoutePlannerParams route;  ///< how the route is planned (clearance from obstacles)
   nav::InstructionParams instructions;
