@@ -32,6 +32,11 @@ struct TrialArgs {
   double fps = 10, max_time = 0, min_m = 8, max_m = 30, veer = 6, speed = 1.0, lane_lead = 0.8,
          lane_length = 2.5, obstacle_memory = 0, route_clearance = 0, cane_sweep = 0,
          beyond_goal = 0.5, gyro_sigma = 0, step_check = -1;
+  // Obstacle cue settings whose defaults are TrialObstacleParams' own.
+  double step_memory = ws::TrialObstacleParams{}.step_memory_s,
+         veer_slight = ws::TrialObstacleParams{}.veer_slight_below_deg;
+  std::string keep_clearance = ws::TrialObstacleParams{}.plan_keep_clearance ? "on" : "off",
+              stop_away = ws::TrialObstacleParams{}.stop_away_from_nearest ? "on" : "off";
   bool json = false, ignore = false, no_events = false;
 };
 
@@ -83,6 +88,14 @@ ws::TrialParams params(const TrialArgs& a) {
   if (a.return_veers != "on" && a.return_veers != "off")
     throw wayfinder::InputError("--return-veers must be on or off");
   p.obstacles.veer_back_to_route = a.return_veers == "on";
+  if (a.keep_clearance != "on" && a.keep_clearance != "off")
+    throw wayfinder::InputError("--keep-clearance must be on or off");
+  p.obstacles.plan_keep_clearance = a.keep_clearance == "on";
+  if (a.stop_away != "on" && a.stop_away != "off")
+    throw wayfinder::InputError("--stop-away must be on or off");
+  p.obstacles.stop_away_from_nearest = a.stop_away == "on";
+  p.obstacles.step_memory_s = a.step_memory;
+  p.obstacles.veer_slight_below_deg = a.veer_slight;
   return p;
 }
 
@@ -320,6 +333,23 @@ void common(CLI::App* c, TrialArgs* a) {
   c->add_option("--beyond-goal", a->beyond_goal,
                 "with --obstacles on: hazards farther than the destination by more than this are "
                 "not warned of or stopped for, m (negative: all are)")
+      ->capture_default_str();
+  c->add_option("--keep-clearance", a->keep_clearance,
+                "with --obstacles on: on = already nearer than the planner's margin to something "
+                "(a wall the walker trails), headings that get no closer are a way on; off = no "
+                "way (\"Stop\")")
+      ->capture_default_str();
+  c->add_option("--stop-away", a->stop_away,
+                "with --obstacles on: no way found after \"Stop\": on = veer away from the "
+                "nearest thing seen; off = toward the route, then the other side in turns")
+      ->capture_default_str();
+  c->add_option("--veer-slight", a->veer_slight,
+                "with --obstacles on: a planned turn below this is \"Veer slightly left/right\", "
+                "deg (0: never)")
+      ->capture_default_str();
+  c->add_option("--step-memory", a->step_memory,
+                "with --obstacles on: steps are remembered where seen this long and warned again "
+                "when ahead and not told of in the last metres, s (0: off)")
       ->capture_default_str();
   c->add_option("--obstacle-memory", a->obstacle_memory,
                 "obstacles seen in the last this many seconds still block the plan once out of "

@@ -69,6 +69,8 @@ std::string GroundPlaneParams::validate() const {
   if (!(track_max_height_change_m > 0)) return "track_max_height_change_m must be > 0";
   if (!(smoothing > 0 && smoothing <= 1)) return "smoothing must be in (0, 1]";
   if (max_coast_frames < 0) return "max_coast_frames must be >= 0";
+  if (!(camera_height_m >= 0) || !(camera_height_tolerance_m > 0))
+    return "camera_height_m must be >= 0 and camera_height_tolerance_m > 0";
   return {};
 }
 
@@ -220,15 +222,22 @@ const GroundPlane& GroundPlaneTracker::update(const cv::Mat& depth_m, const Pinh
   ++frame_;
   const bool tracking = plane_.valid && plane_.frames_since_fit <= params_.max_coast_frames;
   std::optional<GroundPlane> fitted;
+  // Not the floor the user stands on: too far from the known camera height.
+  auto off_height = [&](const GroundPlane& g) {
+    return params_.camera_height_m > 0 && std::abs(g.camera_height_m - params_.camera_height_m) >
+                                              params_.camera_height_tolerance_m;
+  };
   if (tracking) {
     fitted = fit(depth_m, camera, plane_.normal, params_.track_max_change_deg);
-    if (fitted && std::abs(fitted->camera_height_m - plane_.camera_height_m) >
-                      params_.track_max_height_change_m)
+    if (fitted && (std::abs(fitted->camera_height_m - plane_.camera_height_m) >
+                       params_.track_max_height_change_m ||
+                   off_height(*fitted)))
       fitted.reset();
   }
   if (!fitted && !tracking) {
     const Eigen::Vector3d up = up_prior ? *up_prior : Eigen::Vector3d(0, -1, 0);
     fitted = fit(depth_m, camera, up, params_.max_tilt_deg);
+    if (fitted && off_height(*fitted)) fitted.reset();
     if (fitted) {
       plane_ = *fitted;
       return plane_;

@@ -17,10 +17,12 @@ namespace {
 constexpr double kDeg = std::numbers::pi / 180.0;
 
 // Stop / veer / go ahead (our planner cues; warnings are the pipeline's texts).
-bool parseCueRank(const std::string& text) {
+bool isPlannerCue(const std::string& text) {
   return text == "Stop." || text.rfind("Veer ", 0) == 0 || text.rfind("Keep ", 0) == 0 ||
          text == "Go ahead.";
 }
+
+bool isStepWarning(const std::string& text) { return text.rfind("Step ", 0) == 0; }
 
 double wrap(double a) { return std::atan2(std::sin(a), std::cos(a)); }
 
@@ -31,6 +33,9 @@ const TrialObstacleParams& checked(const TrialObstacleParams& p) {
 
 nav::ObstacleParams pipelineParams(const TrialObstacleParams& p) {
   nav::ObstacleParams o = p.pipeline;
+  // The chest camera is worn at a known height (the user's calibration): the floor the
+  // walker stands on is that far below it (up close to a sofa, a fresh fit took the seat).
+  if (p.floor_height_prior) o.ground.camera_height_m = p.eye_height_m;
   o.planner.user_radius_m = p.plan_clearance_m;
   o.planner.blind_range_m = p.plan_blind_m;
   o.planner.scan_first = p.plan_scan_first;
@@ -59,6 +64,13 @@ std::string TrialObstacleParams::validate() const {
     return "veer_min_deg and the times must be >= 0";
   if (cue_frames < 1) return "cue_frames must be >= 1";
   if (!(lane_lead_m >= 0) || !(keep_hold_s >= 0)) return "lane_lead_m, keep_hold_s must be >= 0";
+  if (step_min_hits < 1 || !(veer_max_turn_rate_deg_s > 0) || !(veer_max_goal_deg > 0))
+    return "step_min_hits must be >= 1, veer_max_turn_rate_deg_s and veer_max_goal_deg > 0";
+  if (!(veer_quiet_goal_m >= 0) || !(veer_none_goal_m >= 0))
+    return "veer_quiet_goal_m and veer_none_goal_m must be >= 0";
+  if (!(step_memory_s >= 0) || !(step_remind_m >= 0) || !(step_corridor_m >= 0) ||
+      !(step_retell_m >= 0))
+    return "step_memory_s, step_remind_m, step_corridor_m, step_retell_m must be >= 0";
   if (auto e = pipeline.validate(); !e.empty()) return "pipeline: " + e;
   return {};
 }
@@ -78,14 +90,89 @@ ObstacleCues::ObstacleCues(const TrialObstacleParams& params)
       debug_(std::getenv("WF_TRIAL_DEBUG") != nullptr) {}
 
 void ObstacleCues::queue(Msg m) {
-  // One planner cue (stop / veer / go ahead) at a time, the newest; one warning per text.
-  auto cue = [](const Msg& x) { return x.rank == 2 || x.rank == 4; };
+  // One planner cue (stop / veer / go ahead) at a time, the newest; one step warning, the
+  // newest; one warning per text.
+  auto cue = [](const Msg& x) { return isPlannerCue(x.text); };
+  auto step = [](const Msg& x) { return isStepWarning(x.text); };
   for (auto it = queue_.begin(); it != queue_.end();)
-    if ((cue(m) && cue(*it)) || it->text == m.text)
+    if ((cue(m) && cue(*it)) || (step(m) && step(*it)) || it->text == m.text)
       it = queue_.erase(it);
     else
       ++it;
   queue_.push_back(std::move(m));
+}
+
+void ObstacleCues::rememberSteps(TimeNs t, const nav::ObstacleFrame& f, const SE3& T_world_cam,
+                                 std::optional<double> goal_distance_m) {
+  const Eigen::Vector2d here = T_world_cam.translation().head<2>();
+  if (last_p_) path_m_ += (here - *last_p_).norm();
+  last_p_ = here;
+  if (p_.step_memory_s <= 0) return;
+  // This frame's step edges, in the plan frame (one point per 0.1 m cell, the newest kind).
+  if (f.floor.valid)
+    for (const auto& h : f.hazards) {
+      const bool down = h.kind == nav::HazardKind::kStepDown;
+      if (!down && h.kind != nav::HazardKind::kStepUp) continue;
+      for (const auto& q : h.points) {
+        const Eigen::Vector2d w =
+            (T_world_cam * f.floor.toCamera(Eigen::Vector3d(q.x(), q.y(), 0.0))).head<2>();
+        auto cell = [](const Eigen::Vector2d& a) {
+          return Eigen::Vector2i(static_cast<int>(std::floor(a.x() / 0.1)),
+                                 static_cast<int>(std::floor(a.y() / 0.1)));
+        };
+        auto it = std::find_if(steps_.begin(), steps_.end(),
+                               [&](const StepPoint& s) { return cell(s.p) == cell(w); });
+        if (it == steps_.end())
+          steps_.push_back({w, t, down, 1});
+        else if (it->t_ns != t)
+          *it = {w, t, down, it->hits + 1};
+      }
+    }
+  const TimeNs keep = secondsToNs(p_.step_memory_s);
+  steps_.erase(std::remove_if(steps_.begin(), steps_.end(),
+                              [&](const StepPoint& s) { return t - s.t_ns > keep; }),
+               steps_.end());
+  // The nearest known step ahead of the body (its heading: standing, there is no walking
+  // direction), and whether it is a step down (most of its points within 0.5 m say).
+  Eigen::Vector2d fwd = T_world_cam.rotationMatrix().col(2).head<2>();
+  if (fwd.norm() < 1e-6) return;
+  fwd.normalize();
+  const Eigen::Vector2d left(-fwd.y(), fwd.x());
+  const StepPoint* nearest = nullptr;
+  double best = p_.step_remind_m;
+  for (const auto& s : steps_) {
+    const Eigen::Vector2d r = s.p - here;
+    const double along = r.dot(fwd), lateral = r.dot(left);
+    if (s.hits >= p_.step_min_hits && along > -0.1 && along < best &&
+        std::abs(lateral) < p_.step_corridor_m) {
+      best = along;
+      nearest = &s;
+    }
+  }
+  if (debug_)
+    std::fprintf(
+        stderr, "  steps known %zu, nearest ahead %s\n", steps_.size(),
+        nearest ? (std::to_string(nearest->p.x()) + "," + std::to_string(nearest->p.y())).c_str()
+                : "-");
+  if (!nearest) return;
+  const double distance = (nearest->p - here).norm();
+  if (goal_distance_m && p_.beyond_goal_m >= 0 && distance > *goal_distance_m + p_.beyond_goal_m)
+    return;
+  if (step_told_at_m_ && path_m_ - *step_told_at_m_ < p_.step_retell_m) return;
+  int down = 0, up = 0;
+  for (const auto& s : steps_)
+    if (s.hits >= p_.step_min_hits && (s.p - nearest->p).norm() < 0.5) (s.down ? down : up)++;
+  const Eigen::Vector2d r = nearest->p - here;
+  const double bearing_deg = std::atan2(-r.dot(left), r.dot(fwd)) / kDeg;  // + = right
+  Msg m;
+  m.text = std::string(down >= up ? "Step down " : "Step up ") + nav::directionPhrase(bearing_deg) +
+           ", " + nav::distancePhrase(distance);
+  m.rank = 4;  // above the step warnings it stands for, with the way on; below "Stop"
+  m.bearing_rad = -bearing_deg * kDeg;
+  m.distance_m = distance;
+  m.t_ns = t;
+  if (debug_) std::fprintf(stderr, "  step reminder %s\n", m.text.c_str());
+  queue(std::move(m));
 }
 
 void ObstacleCues::frame(TimeNs t, const cv::Mat& depth_m, const PinholeCamera& camera,
@@ -101,6 +188,7 @@ void ObstacleCues::frame(TimeNs t, const cv::Mat& depth_m, const PinholeCamera& 
            distance_m > *goal_distance_m + p_.beyond_goal_m;
   };
   for (const auto& w : f.warnings) {
+    if (debug_) std::fprintf(stderr, "  warning %s (%.2f m)\n", w.text.c_str(), w.distance_m);
     if (beyond_goal(w.distance_m)) continue;
     Msg m;
     m.text = w.text;
@@ -111,6 +199,7 @@ void ObstacleCues::frame(TimeNs t, const cv::Mat& depth_m, const PinholeCamera& 
     m.t_ns = t;
     queue(std::move(m));
   }
+  rememberSteps(t, f, T_world_cam, goal_distance_m);
   // Is the walker moving (by the pose the system believes)? Cues are for a walker on its way.
   const Eigen::Vector3d p_now = T_world_cam.translation();
   track_.emplace_back(t, p_now);
@@ -118,6 +207,20 @@ void ObstacleCues::frame(TimeNs t, const cv::Mat& depth_m, const PinholeCamera& 
     track_.pop_front();
   const bool moving = nsToSeconds(t - track_.front().first) >= 0.5 * p_.moving_window_s &&
                       (p_now - track_.front().second).head<2>().norm() >= p_.moving_min_m;
+  // Turning (a route turn under way) or the route far to one side: no veer cue (below).
+  {
+    const Eigen::Vector3d fwd = T_world_cam.rotationMatrix().col(2);
+    yaws_.emplace_back(t, std::atan2(fwd.y(), fwd.x()));
+    while (yaws_.size() > 2 && nsToSeconds(t - yaws_[1].first) >= 0.5) yaws_.pop_front();
+  }
+  const double turn_dt = nsToSeconds(t - yaws_.front().first);
+  const bool turning =
+      turn_dt > 0 && std::abs(wrap(yaws_.back().second - yaws_.front().second)) / turn_dt >
+                         p_.veer_max_turn_rate_deg_s * kDeg;
+  const bool near_goal = goal_distance_m && *goal_distance_m < p_.veer_quiet_goal_m;
+  const bool no_veer = turning || std::abs(goal_bearing_deg) > p_.veer_max_goal_deg ||
+                       (near_goal && f.plan.straight_free) ||
+                       (goal_distance_m && *goal_distance_m < p_.veer_none_goal_m);
   const bool plan_ok = f.floor.valid && f.plan.found;
   const double since = nsToSeconds(t - said_t_);
   nav::LocalCue cue = nav::LocalCue::kStraight;
@@ -146,17 +249,18 @@ void ObstacleCues::frame(TimeNs t, const cv::Mat& depth_m, const PinholeCamera& 
     }
   }
   if (debug_)
-    std::fprintf(stderr,
-                 "obst t %.1f floor %d found %d heading %.0f goal %.0f subgoal %s frontiers %zu "
-                 "hazards %zu cue %s moving %d at %.2f %.2f mem %zu straight %d lane %.2f\n",
-                 nsToSeconds(t), f.floor.valid, f.plan.found, f.plan.heading_deg, goal_bearing_deg,
-                 f.plan.subgoal ? (std::to_string(f.plan.subgoal->x()).substr(0, 5) + "," +
-                                   std::to_string(f.plan.subgoal->y()).substr(0, 5))
-                                      .c_str()
-                                : "-",
-                 f.plan.frontiers.size(), f.hazards.size(), nav::localCueName(cue), moving,
-                 p_now.x(), p_now.y(), f.remembered.size(), f.plan.straight_free,
-                 f.plan.lane_shift_m.value_or(9.0));
+    std::fprintf(
+        stderr,
+        "obst t %.1f floor %d h %.2f found %d heading %.0f goal %.0f subgoal %s frontiers %zu "
+        "hazards %zu cue %s moving %d at %.2f %.2f mem %zu straight %d lane %.2f\n",
+        nsToSeconds(t), f.floor.valid, f.floor.camera_height_m, f.plan.found, f.plan.heading_deg,
+        goal_bearing_deg,
+        f.plan.subgoal ? (std::to_string(f.plan.subgoal->x()).substr(0, 5) + "," +
+                          std::to_string(f.plan.subgoal->y()).substr(0, 5))
+                             .c_str()
+                       : "-",
+        f.plan.frontiers.size(), f.hazards.size(), nav::localCueName(cue), moving, p_now.x(),
+        p_now.y(), f.remembered.size(), f.plan.straight_free, f.plan.lane_shift_m.value_or(9.0));
   if (debug_)
     for (const auto& h : f.hazards) {
       Eigen::Vector2d nearest(0, 1e9);
@@ -188,8 +292,12 @@ void ObstacleCues::frame(TimeNs t, const cv::Mat& depth_m, const PinholeCamera& 
     keep_yaw_ = yaw_now;
   };
   auto veer = [&](bool right, double bearing_rad) {
-    // Sized to the planned heading: a small one is "slightly" (the walker turns about half).
-    const bool slight = std::abs(bearing_rad) < p_.veer_slight_below_deg * kDeg;
+    // Sized to the planned heading: a small one is "slightly" (the walker turns about half)
+    // when straight on is free (a drift back toward the route); getting round something
+    // in the way keeps the full veer (a slight one left the narrow-cane walker's body on a
+    // pillar's edge).
+    const bool slight =
+        std::abs(bearing_rad) < p_.veer_slight_below_deg * kDeg && plan_ok && f.plan.straight_free;
     m.text = std::string(slight ? "Veer slightly " : "Veer ") + (right ? "right." : "left.");
     m.haptic = right ? nav::HapticCode::kRight : nav::HapticCode::kLeft;
     m.bearing_rad = bearing_rad;
@@ -211,10 +319,15 @@ void ObstacleCues::frame(TimeNs t, const cv::Mat& depth_m, const PinholeCamera& 
       } else if (plan_ok) {
         veer(f.plan.heading_deg > 0, -f.plan.heading_deg * kDeg);
       } else {
-        // No way found: away from the nearest thing (not into a pillar beside the walker on
-        // the route's side), else toward the route, then the other side, in turns.
+        // No way found: toward the route when it lies to one side (the route keeps clear of
+        // the plan's obstacles; the other side, tried in turns, led walkers behind the sofa
+        // to its far corner); else away from the nearest thing (not into a pillar beside the
+        // walker), else toward the route, then the other side, in turns.
         const auto& nb = f.plan.nearest_blocked;
-        const bool right = p_.stop_away_from_nearest && nb && nb->norm() < p_.stop_ahead_m &&
+        const bool route_aside =
+            p_.blind_route_side_deg >= 0 && std::abs(goal_bearing_deg) >= p_.blind_route_side_deg;
+        const bool right = route_aside ? goal_bearing_deg > 0
+                           : p_.stop_away_from_nearest && nb && nb->norm() < p_.stop_ahead_m &&
                                    std::abs(nb->x()) > 0.05
                                ? (nb->x() < 0) != (blocked_tries_ % 2 == 1)
                                : (goal_bearing_deg > 0) != (blocked_tries_ % 2 == 1);
@@ -232,7 +345,7 @@ void ObstacleCues::frame(TimeNs t, const cv::Mat& depth_m, const PinholeCamera& 
   } else if (moving && run_ >= p_.cue_frames) {
     if (cue == nav::LocalCue::kStop) {
       m.text = "Stop.";
-      m.rank = 4;
+      m.rank = 5;
       m.interrupt = true;
       m.haptic = nav::HapticCode::kStop;
       stopped_ = true;
@@ -247,7 +360,7 @@ void ObstacleCues::frame(TimeNs t, const cv::Mat& depth_m, const PinholeCamera& 
         said_t_ = t;
         queue(std::move(m));
       }
-    } else if (cue != nav::LocalCue::kStraight &&
+    } else if (cue != nav::LocalCue::kStraight && !no_veer &&
                (since >= p_.veer_repeat_s || (cue != said_cue_ && since >= p_.cue_gap_s))) {
       veer(cue == nav::LocalCue::kVeerRight, -f.plan.heading_deg * kDeg);
       said_t_ = t;
@@ -266,7 +379,13 @@ void ObstacleCues::frame(TimeNs t, const cv::Mat& depth_m, const PinholeCamera& 
   if (!queue_.empty()) {
     auto best = std::max_element(queue_.begin(), queue_.end(),
                                  [](const Msg& a, const Msg& b) { return a.rank < b.rank; });
-    if (!awaiting_ || best->rank > awaiting_->rank) {
+    // A step warning waiting in the engine for over a second is pushed again with the
+    // distance of now (the engine may have dropped it: cut off by a "Stop" or the user).
+    const bool step_again = awaiting_ && isStepWarning(best->text) &&
+                            isStepWarning(awaiting_->text) &&
+                            nsToSeconds(t - awaiting_->t_ns) >= 1.0;
+    if (!awaiting_ || best->rank > awaiting_->rank || step_again) {
+      if (debug_) std::fprintf(stderr, "  push %s (rank %d)\n", best->text.c_str(), best->rank);
       engine.pushHazard(best->text, t, best->bearing_rad, best->distance_m, best->haptic,
                         best->interrupt);
       awaiting_ = *best;
@@ -279,11 +398,12 @@ void ObstacleCues::frame(TimeNs t, const cv::Mat& depth_m, const PinholeCamera& 
 
 void ObstacleCues::released(const nav::GuidanceEvent& e) {
   if (e.kind != nav::EventKind::kHazard) return;
-  const bool cue = parseCueRank(e.text);
+  const bool cue = isPlannerCue(e.text);
   if (cue) said_t_ = std::max(said_t_, e.t_ns);    // cue gaps count from when it is said
   if (cue && e.text != "Stop.") stopped_ = false;  // the way on after a stop was said
+  if (isStepWarning(e.text)) step_told_at_m_ = path_m_;
   if (awaiting_ && awaiting_->text == e.text) {
-    (awaiting_->rank == 1 || awaiting_->rank == 3 ? warnings_said_ : cues_said_)++;
+    (cue ? cues_said_ : warnings_said_)++;
     awaiting_.reset();
   }
 }

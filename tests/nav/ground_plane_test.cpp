@@ -58,6 +58,41 @@ TEST(GroundPlane, NoFloorWhenCameraLooksAtAWall) {
   EXPECT_FALSE(tracker.update(test::renderDepth(s, cam), cam).valid);
 }
 
+TEST(GroundPlane, AKnownCameraHeightKeepsASofaSeatFromBeingTheFloor) {
+  // Up close to a sofa (seat 0.45 m high filling the lower view), the fit without a height
+  // prior takes the seat for the floor (camera 0.95 m above it); with the chest camera's
+  // known 1.4 m the seat is refused: the floor beyond it, or no floor on this frame.
+  PinholeCamera cam;
+  test::Scene s;
+  s.camera_height = 1.4;
+  s.pitch_down_deg = 25;
+  s.boxes.push_back({{-2.0, 0.3, 0}, {2.0, 2.2, 0.45}});
+  const cv::Mat depth = test::renderDepth(s, cam);
+  GroundPlaneTracker blind;
+  const GroundPlane& seat = blind.update(depth, cam);
+  ASSERT_TRUE(seat.valid);
+  EXPECT_NEAR(seat.camera_height_m, 0.95, 0.03);
+  GroundPlaneParams p;
+  p.camera_height_m = 1.4;
+  GroundPlaneTracker known(p);
+  const GroundPlane& g = known.update(depth, cam);
+  if (g.valid) {
+    EXPECT_NEAR(g.camera_height_m, 1.4, 0.1);
+  }
+  // Tracked from the true floor, the seat coming into view is refused as well.
+  test::Scene open;
+  open.camera_height = 1.4;
+  open.pitch_down_deg = 25;
+  GroundPlaneTracker tracked(p);
+  ASSERT_TRUE(tracked.update(test::renderDepth(open, cam), cam).valid);
+  for (int i = 0; i < 20; ++i) {
+    const GroundPlane& t = tracked.update(depth, cam);
+    if (t.valid) {
+      EXPECT_NEAR(t.camera_height_m, 1.4, 0.1) << i;
+    }
+  }
+}
+
 TEST(GroundPlane, RejectsInvalidParams) {
   GroundPlaneParams p;
   p.inlier_threshold_m = 0;

@@ -8,9 +8,13 @@
 #include <random>
 #include <string>
 #include <wayfinder/map/floorplan.h>
+#include <wayfinder/nav/route_planner.h>
+#include <wayfinder/sim/camera_path.h>
 #include <wayfinder/sim/trial.h>
 #include <wayfinder/sim/trial_obstacles.h>
 #include <wayfinder/sim/walker_hazards.h>
+
+#include "nav/obstacle_scene.h"
 
 namespace ws = wayfinder::sim;
 namespace nav = wayfinder::nav;
@@ -231,4 +235,56 @@ TEST(TrialObstacles, StepDownWarnedAndSteppedCarefully) {
   EXPECT_EQ(without.step_falls, 1) << nlohmann::json(ws::toJson(without)).dump();
   const ws::TrialResult with = ws::runTrial(plan, corridorTrial(true, 2));
   EXPECT_EQ(with.collisions, 0) << nlohmann::json(ws::toJson(with)).dump();
+}
+
+namespace {
+
+// A walker standing 2 m before a 15 cm step down (the chest camera sees it), everything
+// pushed into the engine in the first 1.5 s cut off (as a "Stop" supersedes a waiting step
+// warning): the step released in the next 2.5 s, or nothing.
+int stepWarningsHeardAfterTheyWereCut(double step_memory_s) {
+  namespace wn = wayfinder::nav;
+  const wm::FloorPlan plan = pillarCorridor(true, false);
+  wn::PlanPose pose;
+  pose.p = {6.0, 1.5};
+  pose.yaw = 0.0;
+  pose.floor = 0;
+  const wn::RoutePlanner planner(plan);
+  wn::InstructionEngine engine(planner.planTo(pose, *plan.findDestination("east")));
+  ws::TrialObstacleParams p;
+  p.enabled = true;
+  p.step_memory_s = step_memory_s;
+  ws::ObstacleCues cues(p);
+  wayfinder::PinholeCamera cam;
+  wayfinder::test::Scene scene;
+  scene.camera_height = p.eye_height_m;
+  scene.pitch_down_deg = 25.0;
+  scene.noise_per_m2 = 0.002;
+  scene.zones = {{-10.0, 0.0}, {2.0, -0.15}};  // the step 2 m ahead (x = 8)
+  const cv::Mat depth = wayfinder::test::renderDepth(scene, cam);
+  const wayfinder::SE3 T_world_cam(ws::lookRotation(0.0, p.pitch_rad, 0.0),
+                                   Eigen::Vector3d(6.0, 1.5, p.eye_height_m));
+  int heard = 0;
+  for (int k = 0; k < 40; ++k) {
+    const double t_s = 0.1 * k;
+    const wayfinder::TimeNs t = wayfinder::secondsToNs(t_s);
+    cues.frame(t, depth, cam, T_world_cam, 0.0, engine, 3.2);
+    if (t_s < 1.5) engine.stopSpeech(t);
+    for (const auto& e : engine.update(pose, t, 0.0)) {
+      cues.released(e);
+      if (e.kind == wn::EventKind::kHazard && e.text.rfind("Step down", 0) == 0) ++heard;
+    }
+  }
+  return heard;
+}
+
+}  // namespace
+
+// A step is a hazard while standing too: a step warning the user never heard (cut off by
+// a "Stop", dropped by the engine) is told again while the step is ahead, not only once the
+// walker has come 1 m closer (the warner's rule, which a walker stopped beside a wall never
+// met: it crossed the step unwarned, docs/obstacles.md round 9).
+TEST(TrialObstacles, AStepWarningNotHeardIsToldAgainWhileStanding) {
+  EXPECT_EQ(stepWarningsHeardAfterTheyWereCut(0.0), 0);  // before: said once, cut, never again
+  EXPECT_GE(stepWarningsHeardAfterTheyWereCut(30.0), 1);
 }

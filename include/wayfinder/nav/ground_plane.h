@@ -53,6 +53,13 @@ struct GroundPlaneParams {
   double track_max_height_change_m = 0.2;  ///< tracked: reject height jumps larger than this, m
   double smoothing = 0.5;                  ///< weight of the new fit when tracking, (0, 1]
   int max_coast_frames = 15;               ///< keep the last plane this many frames without a fit
+  /// The camera's height above the floor the user stands on, when known (a chest camera
+  /// worn at a calibrated height), m; 0 = unknown. Fits farther than
+  /// camera_height_tolerance_m from it are rejected: up close to a sofa the floor leaves
+  /// the view, and a fresh search took the seat (0.45 m) for the floor (so the sofa vanished
+  /// and the floor beyond it became a step down), or the lower floor past a step for this one
+  double camera_height_m = 0.0;
+  double camera_height_tolerance_m = 0.1;  ///< m
   unsigned seed = 1;                       ///< RANSAC random seed (deterministic)
   /// Empty when valid; otherwise what is wrong.
   std::string validate() const;

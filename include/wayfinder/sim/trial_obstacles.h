@@ -25,6 +25,9 @@ namespace wayfinder::sim {
 struct TrialObstacleParams {
   bool enabled = false;       ///< run perception and push hazard cues
   double eye_height_m = 1.4;  ///< the obstacle camera (chest, as the obstacle_course preset), m
+  /// The floor fit knows the camera's height (eye_height_m; pipeline.ground.camera_height_m):
+  /// fits off it by more than 0.1 m are not the floor the user stands on (false = unknown)
+  bool floor_height_prior = true;
   double pitch_rad = -25.0 * 3.14159265358979323846 / 180.0;  ///< its pitch, rad (down -)
   double body_radius_m = 0.25;  ///< the walker's body for collisions, m
   double step_min_m = 0.1;      ///< floor level changes at least this are steps, m
@@ -48,8 +51,10 @@ struct TrialObstacleParams {
   /// 0 = off (default: 4 s gave no fewer collisions in 10-trial checks, docs/obstacles.md)
   double plan_memory_s = 0.0;
   /// planner.scan_keep_clearance: already closer than plan_clearance_m to something (a
-  /// remembered pillar beside the walker): headings that get no closer are the way on
-  bool plan_keep_clearance = false;
+  /// wall the walker trails, a pillar beside it): headings that get no closer are the way
+  /// on, not "Stop" (on since round 9: walkers pressed to a side wall were told "Stop" five
+  /// times in 10 s, docs/obstacles.md)
+  bool plan_keep_clearance = true;
   /// planner.scan_lanes: keep to a free lane parallel to the walker's heading, planned from
   /// where the walker will be when it acts on a cue; a lane shifted sideways is asked for
   /// with "Keep left/right" (the walker edges over and walks on as before), and a free lane
@@ -68,14 +73,19 @@ struct TrialObstacleParams {
       1.3;  ///< "Stop": no way found and an obstacle or person this close ahead, m
   double stop_half_width_m = 0.45;  ///< ... within this of the body's forward line, m
   double veer_min_deg = 15.0;       ///< planned heading beyond this: "Veer left/right", deg
-  /// ... below this: "Veer slightly left/right" (0 = never; 20 was tried), deg
-  double veer_slight_below_deg = 0.0;
+  /// ... below this: "Veer slightly left/right" (0 = never), deg: the scan's 15-20 deg
+  /// turns are "slightly" (the walker turns ~12 deg), 25-30 deg ones "Veer" (~25 deg)
+  double veer_slight_below_deg = 22.5;
   /// ... and from this when straight on is not free (the plan's small turn is needed; 90 =
   /// never; 5 was tried), deg
   double veer_blocked_deg = 90.0;
   /// No way found after "Stop": veer away from the nearest thing within stop_ahead_m (not
-  /// into a pillar beside the walker on the route's side) instead of toward the route
-  bool stop_away_from_nearest = false;
+  /// into a pillar beside the walker on the route's side) instead of toward the route, when
+  /// the route is about straight ahead (on since round 9)
+  bool stop_away_from_nearest = true;
+  /// ... but toward the route whenever it lies at least this far to one side, deg
+  /// (negative: sides in turns as before round 9)
+  double blind_route_side_deg = 10.0;
   /// Veer cues also when straight on is free and the plan only turns back toward the route
   /// (false: only to get round something; the route guidance's heading corrections bring
   /// the walker back to the route, and a veer back beside a pillar just passed, no longer
@@ -92,6 +102,36 @@ struct TrialObstacleParams {
   /// for, m
   /// (negative: all are said, as before round 8)
   double beyond_goal_m = 0.5;
+  /// Steps are remembered where they were seen (plan frame, by the pose) for this long, so a
+  /// step is still known once it is under the chest camera's view (nearer than ~1.2 m) or
+  /// seen only now and then (a walker pressed to a wall sees it at the edge of the view), s.
+  /// 0 = off (before round 9: a step was warned only by the pipeline's warner)
+  double step_memory_s = 30.0;
+  /// A known step ahead (within step_corridor_m of the body's heading, nearer than
+  /// step_remind_m) is warned of again when no step warning has been *said* (released by
+  /// the engine: one superseded by "Stop" was never heard) in the last step_retell_m of
+  /// walking: "Step down ahead, 1.5 metres". Also while standing (after "Stop"): the user
+  /// must know of a step before walking on toward it. m
+  double step_remind_m = 2.5;
+  double step_corridor_m = 0.5;  ///< m
+  double step_retell_m = 3.0;    ///< m
+  int step_min_hits = 3;         ///< a remembered step cell counts once seen in this many frames
+  /// No veer cue while the body turns faster than this (over the last 0.5 s: a route turn,
+  /// "Turn around", is under way and the view sweeps; a veer then undid the turn), deg/s ...
+  double veer_max_turn_rate_deg_s = 40.0;
+  /// ... or while the route's direction is farther than this from the heading (the route
+  /// guidance turns the user first; veers toward it from a heading scan of +-30 deg spun
+  /// walkers round), deg
+  double veer_max_goal_deg = 75.0;
+  /// Within this of the destination, no veer back toward the route when straight on is free
+  /// (the route guidance homes the user; a veer said there held back "You have arrived",
+  /// which waits for a hazard message to end, by a second: the walker walked past the goal
+  /// to the end wall), m
+  double veer_quiet_goal_m = 3.0;
+  /// ... and within this, no veer at all (the end wall behind the destination, which is
+  /// neither warned of nor stopped for, still blocked the planner's 2.5 m scan: "Veer
+  /// slightly right" 1 m before the goal turned the walker past it), m
+  double veer_none_goal_m = 2.0;
   nav::ObstacleParams pipeline;
   /// Empty when valid; otherwise what is wrong.
   std::string validate() const;
@@ -128,13 +168,17 @@ class ObstacleCues {
  private:
   struct Msg {
     std::string text;
-    int rank = 0;  ///< stop 4, step 3, veer / go ahead 2, obstacle / person 1
+    int rank = 0;  ///< stop 5, step reminder / way on 4, step 3, veer 2, obstacle / person 1
     nav::HapticCode haptic = nav::HapticCode::kStop;
     bool interrupt = false;
     std::optional<double> bearing_rad, distance_m;
     TimeNs t_ns = 0;
   };
   void queue(Msg m);
+  /// Steps of this frame into the plan-frame memory; a known step ahead not told of in the
+  /// last step_retell_m is queued ("Step down ahead, 1.5 metres").
+  void rememberSteps(TimeNs t, const nav::ObstacleFrame& f, const SE3& T_world_cam,
+                     std::optional<double> goal_distance_m);
   TrialObstacleParams p_;
   nav::ObstaclePipeline pipe_;
   std::vector<Msg> queue_;
@@ -147,6 +191,18 @@ class ObstacleCues {
   double keep_yaw_ = 0;    ///< heading when the last keep cue was queued, rad
   int blocked_tries_ = 0;  ///< way-round cues given without a plan, in a row
   std::deque<std::pair<TimeNs, Eigen::Vector3d>> track_;  ///< recent positions (pose given)
+  std::deque<std::pair<TimeNs, double>> yaws_;            ///< recent headings (last 0.5 s), rad
+  /// Steps seen: plan-frame points (x, y), when last seen and whether down, one per 0.1 m cell
+  struct StepPoint {
+    Eigen::Vector2d p;
+    TimeNs t_ns;
+    bool down;
+    int hits;  ///< frames it was seen in
+  };
+  std::vector<StepPoint> steps_;
+  double path_m_ = 0;  ///< how far the pose has moved, m
+  std::optional<Eigen::Vector2d> last_p_;
+  std::optional<double> step_told_at_m_;  ///< path_m_ when a step warning was last said
   int warnings_said_ = 0, cues_said_ = 0, frames_ = 0;
   double cpu_s_ = 0;
   bool debug_ = false;  ///< WF_TRIAL_DEBUG set: one line per frame on stderr
