@@ -49,6 +49,29 @@ void observe(const Scene& s, const SE3& T_world_cam, const wayfinder::PinholeCam
   }
 }
 
+// The scene's points (ids offset by id_offset) that the map's keyframes observe.
+void addPoints(const Scene& s, int64_t id_offset, wm::MapData* m) {
+  for (size_t i = 0; i < s.points.size(); ++i) {
+    wm::MapPointData p;
+    p.id = static_cast<int64_t>(i) + id_offset;
+    p.p_world = s.points[i];
+    for (const auto& kf : m->keyframes)
+      for (size_t j = 0; j < kf.point_ids.size(); ++j)
+        if (kf.point_ids[j] == p.id) p.observations[kf.id] = static_cast<int>(j);
+    if (!p.observations.empty()) m->points.push_back(p);
+  }
+}
+
+// A small vocabulary trained on the keyframes' descriptors, and every keyframe as a place.
+void addPlaceIndex(const std::vector<cv::Mat>& training, wm::MapData* m) {
+  wayfinder::place::VocabularyParams vp;
+  vp.branching = 8;
+  vp.depth = 3;
+  const auto voc = wayfinder::place::Vocabulary::train(training, vp);
+  m->vocabulary = voc.serialize();
+  for (const auto& kf : m->keyframes) m->places.push_back({kf.id, voc.transform(kf.descriptors)});
+}
+
 wm::MapData makeMap(const Scene& s, const wayfinder::PinholeCamera& cam) {
   wm::MapData m;
   m.cameras.push_back(cam);
@@ -64,22 +87,9 @@ wm::MapData makeMap(const Scene& s, const wayfinder::PinholeCamera& cam) {
     training.push_back(kf.descriptors);
     m.keyframes.push_back(std::move(kf));
   }
-  for (size_t i = 0; i < s.points.size(); ++i) {
-    wm::MapPointData p;
-    p.id = static_cast<int64_t>(i);
-    p.p_world = s.points[i];
-    for (const auto& kf : m.keyframes)
-      for (size_t j = 0; j < kf.point_ids.size(); ++j)
-        if (kf.point_ids[j] == p.id) p.observations[kf.id] = static_cast<int>(j);
-    if (!p.observations.empty()) m.points.push_back(p);
-  }
+  addPoints(s, 0, &m);
   for (int k = 0; k + 1 < 4; ++k) m.covisibility.push_back({k, k + 1, 100});
-  wayfinder::place::VocabularyParams vp;
-  vp.branching = 8;
-  vp.depth = 3;
-  const auto voc = wayfinder::place::Vocabulary::train(training, vp);
-  m.vocabulary = voc.serialize();
-  for (const auto& kf : m.keyframes) m.places.push_back({kf.id, voc.transform(kf.descriptors)});
+  addPlaceIndex(training, &m);
   return m;
 }
 
@@ -218,26 +228,11 @@ wm::MapData makeTwoPlaceMap(const Scene& a, const Scene& b, const wayfinder::Pin
     training.push_back(kf.descriptors);
     m.keyframes.push_back(std::move(kf));
   }
-  for (int place = 0; place < 2; ++place) {
-    const Scene& s = place == 0 ? a : b;
-    for (size_t i = 0; i < s.points.size(); ++i) {
-      wm::MapPointData p;
-      p.id = static_cast<int64_t>(i) + 1000 * place;
-      p.p_world = s.points[i];
-      for (const auto& kf : m.keyframes)
-        for (size_t j = 0; j < kf.point_ids.size(); ++j)
-          if (kf.point_ids[j] == p.id) p.observations[kf.id] = static_cast<int>(j);
-      if (!p.observations.empty()) m.points.push_back(p);
-    }
-  }
+  addPoints(a, 0, &m);
+  addPoints(b, 1000, &m);
   for (int k = 0; k + 1 < 8; ++k)
     if (k != 3) m.covisibility.push_back({k, k + 1, 100});
-  wayfinder::place::VocabularyParams vp;
-  vp.branching = 8;
-  vp.depth = 3;
-  const auto voc = wayfinder::place::Vocabulary::train(training, vp);
-  m.vocabulary = voc.serialize();
-  for (const auto& kf : m.keyframes) m.places.push_back({kf.id, voc.transform(kf.descriptors)});
+  addPlaceIndex(training, &m);
   return m;
 }
 

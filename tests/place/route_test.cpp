@@ -507,16 +507,17 @@ TEST(RouteHeading, PhotometricRefinementFindsTheTurnWhenTheOffsetIsKnown) {
   EXPECT_THROW(RouteLocalizer(r, bad), wayfinder::InputError);
 }
 
-// Three places recorded a metre apart along the corridor (poses known): one pose fitted to
-// all three views (each seen from its own camera) finds the walker's turn and offset, beside
-// and between the places; the neighbours' views are turned into the heading place's frame.
-TEST(RouteHeading, MultiViewParallaxFitsOnePoseToNeighbouringViews) {
-  const wayfinder::PinholeCamera rec = cameraWithHfov(61.7), wide = cameraWithHfov(120.0);
+namespace {
+
+// Three places recorded a metre apart along `corridor` (poses known, looking along it); with
+// `orb`, each place also keeps its ORB features with depth, as `route record` does.
+Route threePlaceCorridorRoute(const wayfinder::PinholeCamera& rec, const Corridor& corridor,
+                              const wayfinder::vision::OrbExtractor* orb = nullptr,
+                              const RouteRecordParams& rp = {}) {
   Route r;
   r.geom = halfViewGeometry(rec);
   r.geom.depth_width = r.geom.desc_width / 2;
   r.geom.depth_height = r.geom.desc_height / 2;
-  const Corridor corridor(5);
   for (int i = 0; i < 3; ++i) {
     cv::Mat depth;
     const Eigen::Vector3d at(0.0, 0.0, static_cast<double>(i));
@@ -532,7 +533,20 @@ TEST(RouteHeading, MultiViewParallaxFitsOnePoseToNeighbouringViews) {
     r.hog.insert(r.hog.end(), h.begin(), h.end());
     r.thumbs.insert(r.thumbs.end(), t.begin(), t.end());
     r.inv_depth.insert(r.inv_depth.end(), z.begin(), z.end());
+    if (orb) addPlaceFeatures(*orb, im, depth, rp, &r);
   }
+  return r;
+}
+
+}  // namespace
+
+// Three places recorded a metre apart along the corridor (poses known): one pose fitted to
+// all three views (each seen from its own camera) finds the walker's turn and offset, beside
+// and between the places; the neighbours' views are turned into the heading place's frame.
+TEST(RouteHeading, MultiViewParallaxFitsOnePoseToNeighbouringViews) {
+  const wayfinder::PinholeCamera rec = cameraWithHfov(61.7), wide = cameraWithHfov(120.0);
+  const Corridor corridor(5);
+  const Route r = threePlaceCorridorRoute(rec, corridor);
   RouteLocalizerParams lp;
   lp.parallax_views = 1;
   RouteLocalizer loc(r, lp);
@@ -591,30 +605,10 @@ TEST(RouteHeading, MultiViewParallaxFitsOnePoseToNeighbouringViews) {
 // scans' grid cannot follow; with the feature pose off, the HOG scans give the heading.
 TEST(RouteHeading, FeaturePoseFindsTurnAndOffsetFromRecordedFeatures) {
   const wayfinder::PinholeCamera rec = cameraWithHfov(61.7), wide = cameraWithHfov(120.0);
-  Route r;
-  r.geom = halfViewGeometry(rec);
-  r.geom.depth_width = r.geom.desc_width / 2;
-  r.geom.depth_height = r.geom.desc_height / 2;
   const RouteRecordParams rp;
   const wayfinder::vision::OrbExtractor orb = routeFeatureExtractor(rp);
   const Corridor corridor(5);
-  for (int i = 0; i < 3; ++i) {
-    cv::Mat depth;
-    const Eigen::Vector3d at(0.0, 0.0, static_cast<double>(i));
-    const cv::Mat im = corridor.render(rec, 0.0, at, &depth);
-    RoutePlace p;
-    p.p_world = at;
-    p.q_world_cam = Eigen::Quaterniond::Identity();
-    p.distance_m = i;
-    r.places.push_back(p);
-    const auto h = routeHogAt(im, r.geom, 0.5 * im.cols);
-    const auto t = routeThumbAt(im, r.geom, 0.5 * im.cols);
-    const auto z = routeInvDepthAt(depth, r.geom);
-    r.hog.insert(r.hog.end(), h.begin(), h.end());
-    r.thumbs.insert(r.thumbs.end(), t.begin(), t.end());
-    r.inv_depth.insert(r.inv_depth.end(), z.begin(), z.end());
-    addPlaceFeatures(orb, im, depth, rp, &r);
-  }
+  Route r = threePlaceCorridorRoute(rec, corridor, &orb, rp);
   ASSERT_TRUE(r.hasFeatures());
   EXPECT_GT(r.featureCount(1), 100);
   // The features survive a round trip; a file cut inside them is an input error.

@@ -29,24 +29,28 @@ struct Rendered {
   std::vector<cv::Mat> rgb, depth;
 };
 
-const Rendered& sequence() {
-  static const Rendered r = [] {
-    Rendered out;
-    test::SyntheticScene scene;
-    PinholeCamera cam;
-    for (int i = 0; i < kFrames; ++i) {
-      cv::Mat rgb, depth;
-      if (i >= kGapBegin && i < kGapEnd) {
-        rgb = cv::Mat(cam.height, cam.width, CV_8UC3, cv::Scalar(0, 0, 0));
-        depth = cv::Mat(cam.height, cam.width, CV_32FC1, cv::Scalar(0));
-      } else {
-        scene.render(cam, pose(i), &rgb, &depth);
-      }
-      out.rgb.push_back(rgb);
-      out.depth.push_back(depth);
+// The wall with the lens covered (black, no depth) from kGapBegin to cover_end; a frame i
+// after it shows pose(i - back), so `back` > 0 cuts the sequence back to an earlier place.
+Rendered renderCovered(int cover_end, int back) {
+  Rendered out;
+  test::SyntheticScene scene;
+  PinholeCamera cam;
+  for (int i = 0; i < kFrames; ++i) {
+    cv::Mat rgb, depth;
+    if (i >= kGapBegin && i < cover_end) {
+      rgb = cv::Mat(cam.height, cam.width, CV_8UC3, cv::Scalar(0, 0, 0));
+      depth = cv::Mat(cam.height, cam.width, CV_32FC1, cv::Scalar(0));
+    } else {
+      scene.render(cam, pose(i < cover_end ? i : i - back), &rgb, &depth);
     }
-    return out;
-  }();
+    out.rgb.push_back(rgb);
+    out.depth.push_back(depth);
+  }
+  return out;
+}
+
+const Rendered& sequence() {
+  static const Rendered r = renderCovered(kGapEnd, 0);
   return r;
 }
 
@@ -180,23 +184,7 @@ namespace {
 constexpr int kJumpEnd = 39;
 
 const Rendered& jumpSequence() {
-  static const Rendered r = [] {
-    Rendered out;
-    test::SyntheticScene scene;
-    PinholeCamera cam;
-    for (int i = 0; i < kFrames; ++i) {
-      cv::Mat rgb, depth;
-      if (i >= kGapBegin && i < kJumpEnd) {
-        rgb = cv::Mat(cam.height, cam.width, CV_8UC3, cv::Scalar(0, 0, 0));
-        depth = cv::Mat(cam.height, cam.width, CV_32FC1, cv::Scalar(0));
-      } else {
-        scene.render(cam, pose(i < kJumpEnd ? i : i - kJumpEnd), &rgb, &depth);
-      }
-      out.rgb.push_back(rgb);
-      out.depth.push_back(depth);
-    }
-    return out;
-  }();
+  static const Rendered r = renderCovered(kJumpEnd, kJumpEnd);
   return r;
 }
 
