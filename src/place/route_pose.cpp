@@ -28,39 +28,6 @@ std::string FeaturePoseParams::validate() const {
 
 namespace {
 
-// Hamming distance of two 32-byte descriptors; the popcnt instruction where the CPU has it
-// (the baseline x86-64 target has none, and std::popcount then calls libgcc).
-int hammingPortable(const uint8_t* a, const uint8_t* b) {
-  int d = 0;
-  for (int i = 0; i < 32; i += 8) {
-    uint64_t x, y;
-    std::memcpy(&x, a + i, 8);
-    std::memcpy(&y, b + i, 8);
-    uint64_t v = x ^ y;
-    v = v - ((v >> 1) & 0x5555555555555555ull);
-    v = (v & 0x3333333333333333ull) + ((v >> 2) & 0x3333333333333333ull);
-    v = (v + (v >> 4)) & 0x0f0f0f0f0f0f0f0full;
-    d += static_cast<int>((v * 0x0101010101010101ull) >> 56);
-  }
-  return d;
-}
-#if defined(__x86_64__) && defined(__GNUC__)
-__attribute__((target("popcnt"))) int hammingPopcnt(const uint8_t* a, const uint8_t* b) {
-  int d = 0;
-  for (int i = 0; i < 32; i += 8) {
-    uint64_t x, y;
-    std::memcpy(&x, a + i, 8);
-    std::memcpy(&y, b + i, 8);
-    d += __builtin_popcountll(x ^ y);
-  }
-  return d;
-}
-using HammingFn = int (*)(const uint8_t*, const uint8_t*);
-const HammingFn kHamming = __builtin_cpu_supports("popcnt") ? hammingPopcnt : hammingPortable;
-#else
-constexpr int (*kHamming)(const uint8_t*, const uint8_t*) = hammingPortable;
-#endif
-
 // The query's features bucketed on a grid of cell_px cells (undistorted pixels).
 struct QueryBuckets {
   int cols = 0, rows = 0, cell = 16;
@@ -255,7 +222,7 @@ FeaturePose featurePose(const Route& route, int place, const vision::Features& q
             const int j = buckets.idx[k];
             const double du = query.undist[j].x() - u, dv = query.undist[j].y() - v;
             if (du * du + dv * dv > r2) continue;
-            const int d = kHamming(di, query.descriptors.ptr<uint8_t>(j));
+            const int d = vision::descriptorDistance(di, query.descriptors.ptr<uint8_t>(j));
             if (d < best) {
               second = best;
               best = d;

@@ -408,15 +408,43 @@ Features OrbExtractor::extract(const cv::Mat& image, const cv::Mat& depth_m,
   return out;
 }
 
-int descriptorDistance(const uint8_t* a, const uint8_t* b) {
-  int dist = 0;
+namespace {
+
+// Hamming distance of two 32-byte descriptors; the popcnt instruction where the CPU has it
+// (the baseline x86-64 target has none, and std::popcount then calls libgcc).
+int hammingPortable(const uint8_t* a, const uint8_t* b) {
+  int d = 0;
   for (int i = 0; i < 32; i += 8) {
     uint64_t x, y;
     std::memcpy(&x, a + i, 8);
     std::memcpy(&y, b + i, 8);
-    dist += std::popcount(x ^ y);
+    uint64_t v = x ^ y;
+    v = v - ((v >> 1) & 0x5555555555555555ull);
+    v = (v & 0x3333333333333333ull) + ((v >> 2) & 0x3333333333333333ull);
+    v = (v + (v >> 4)) & 0x0f0f0f0f0f0f0f0full;
+    d += static_cast<int>((v * 0x0101010101010101ull) >> 56);
   }
-  return dist;
+  return d;
 }
+#if defined(__x86_64__) && defined(__GNUC__)
+__attribute__((target("popcnt"))) int hammingPopcnt(const uint8_t* a, const uint8_t* b) {
+  int d = 0;
+  for (int i = 0; i < 32; i += 8) {
+    uint64_t x, y;
+    std::memcpy(&x, a + i, 8);
+    std::memcpy(&y, b + i, 8);
+    d += __builtin_popcountll(x ^ y);
+  }
+  return d;
+}
+using HammingFn = int (*)(const uint8_t*, const uint8_t*);
+const HammingFn kHamming = __builtin_cpu_supports("popcnt") ? hammingPopcnt : hammingPortable;
+#else
+constexpr int (*kHamming)(const uint8_t*, const uint8_t*) = hammingPortable;
+#endif
+
+}  // namespace
+
+int descriptorDistance(const uint8_t* a, const uint8_t* b) { return kHamming(a, b); }
 
 }  // namespace wayfinder::vision

@@ -93,7 +93,8 @@ class OrbExtractor {
   mutable std::vector<cv::Mat> pyramid_;  ///< scratch: level images of the last extract()
 };
 
-/// Hamming distance between two 32-byte ORB descriptors.
+/// Hamming distance between two 32-byte ORB descriptors (the popcnt instruction where the CPU
+/// has it, chosen at start-up: the baseline x86-64 target has none).
 int descriptorDistance(const uint8_t* a, const uint8_t* b);
 
 }  // namespace wayfinder::vision
